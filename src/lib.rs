@@ -1,11 +1,67 @@
-//! refshade: an offline reference renderer for the classic OpenGL shading pipeline.
+//! # refshade
 //!
-//! (The crate documentation, with the path from scene file to pixel and the conventions, is
-//! written as the modules land.)
+//! An offline reference renderer for the classic real-time shading pipeline: the local
+//! illumination model of OpenGL (ambient + diffuse + specular, Phong or Blinn; point,
+//! directional and spot lights; flat, Gouraud and Phong shading) evaluated by a ray caster at
+//! every pixel sample, exactly where mathematics allows.
+//!
+//! ## From scene file to pixel
+//!
+//! ```text
+//! scene file (TOML)           scene_file.rs   parse: unknown keys and wrong types rejected
+//!   -> validated scene        scene.rs        defaults, names -> indices, world space
+//!        camera.rs  material.rs  light.rs  object.rs (transform.rs, obj.rs, shapes.rs,
+//!        teapot.rs, normals.rs, mesh.rs)
+//!   -> accelerator            geometry.rs     bvh.rs (obvhs nodes, own robust traversal),
+//!                                             triangle.rs (watertight test), analytic.rs
+//!   -> camera rays            camera.rs, sampler.rs     one batch per tile and sample index
+//!   -> hit                    ray.rs          (t, primitive) in a total order
+//!   -> surface record         surface.rs      f64 refinement, normals, uv
+//!   -> shading mode           shading.rs      flat / faceted / Gouraud / Phong, back faces
+//!   -> lighting model         lighting.rs     OpenGL 2.1 section 2.14.1, in f64
+//!   -> compositing, shadows   integrator.rs   front-to-back through translucent surfaces
+//!   -> film                   film.rs         box filter, f64 sums in sample order
+//!   -> image files            output.rs       EXR float32 linear / PNG 8-bit sRGB
+//! ```
+//! `render.rs` runs the loop in parallel tiles, `export.rs` writes the resolved scene for the
+//! Mitsuba and OpenGL cross-checks, `debug_pixel.rs` explains one pixel.
+//!
+//! ## Conventions
+//! - World space is right-handed; the camera's eye space is OpenGL's (looks down -z, +y up).
+//! - Pixel (i, j) covers [i, i+1) x [j, j+1) in raster space, its centre at (i + 0.5, j + 0.5),
+//!   row 0 at the top of the image.
+//! - Colour is linear RGB throughout; sRGB is applied only when a PNG is written. Images are
+//!   premultiplied RGBA with alpha = coverage.
+//! - Geometry is stored and traversed in f32 (with an f64 fallback in the triangle test);
+//!   camera rays, analytic shapes, surface records and lighting are f64.
+//! - Angles are degrees in scene files (`fov_y_deg`, `cutoff_deg`) and radians inside.
 
+pub mod analytic;
+pub mod bvh;
+pub mod camera;
+pub mod debug_pixel;
+pub mod error;
+pub mod export;
+pub mod film;
+pub mod geometry;
+pub mod integrator;
+pub mod light;
+pub mod lighting;
+pub mod material;
 pub mod mesh;
+pub mod normals;
+pub mod obj;
+pub mod object;
+pub mod output;
 pub mod ray;
+pub mod render;
+pub mod sampler;
+pub mod scene;
+pub mod scene_file;
+pub mod shading;
+pub mod shapes;
+pub mod surface;
+pub mod teapot;
 pub mod transform;
-
-// Geometry (shapes, normals) and intersection (triangle, bvh, analytic, geometry) modules are
-// being written; they are declared here as they land.
+pub mod triangle;
+pub mod validate;

@@ -1,1 +1,181 @@
-fn main() {}
+//! The `refshade` command line.
+
+use clap::{Parser, Subcommand};
+use refshade::error::{Error, Result};
+use refshade::output::{self, Encoding8};
+use refshade::render::{RenderOptions, render};
+use refshade::scene::Scene;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "refshade", version, about = "A reference renderer for the classic OpenGL shading pipeline")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene file to an image (.png: 8-bit sRGB; .exr: float32 linear).
+    Render(RenderArgs),
+    /// Write the resolved scene (defaults filled in, world space) as JSON for the cross-checks.
+    Export {
+        /// The scene file (TOML, see scenes/README.md).
+        scene: PathBuf,
+        /// Output JSON file.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// The scene file (TOML, see scenes/README.md).
+    scene: PathBuf,
+    /// Output image; the extension chooses the format. Default: the scene's name with .png in
+    /// the current directory.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Samples per pixel (overrides render.spp).
+    #[arg(long)]
+    spp: Option<u32>,
+    /// Image width in pixels (overrides camera.width).
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height in pixels (overrides camera.height).
+    #[arg(long)]
+    height: Option<u32>,
+    /// Worker threads (default: one per core). The image does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Sampler seed (overrides render.seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Sampler: center, grid, jittered or random (overrides render.sampler).
+    #[arg(long)]
+    sampler: Option<String>,
+    /// Tile side in pixels. The image does not depend on it.
+    #[arg(long, default_value_t = 16)]
+    tile_size: u32,
+    /// PNG values stored linearly (as a non-sRGB OpenGL framebuffer) instead of sRGB-encoded.
+    #[arg(long)]
+    linear_png: bool,
+    /// Print everything about the ray through pixel X,Y instead of rendering.
+    #[arg(long, value_name = "X,Y")]
+    debug_pixel: Option<String>,
+    /// No progress bar and no summary.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(args) => run_render(args),
+        Command::Export { scene, output } => run_export(&scene, &output),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("refshade: {e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}
+
+fn run_render(a: RenderArgs) -> Result<()> {
+    let out = a.output.clone().unwrap_or_else(|| {
+        let stem = a.scene.file_stem().map(|s| s.to_string_lossy().into_owned());
+        PathBuf::from(format!("{}.png", stem.unwrap_or_else(|| "render".into())))
+    });
+    // Check the output name before the (possibly long) render.
+    output::format_of(&out)?;
+    let mut scene = Scene::load(&a.scene)?;
+    apply_overrides(&mut scene, &a)?;
+    for w in &scene.warnings {
+        eprintln!("refshade: warning: {w}");
+    }
+    if let Some(xy) = &a.debug_pixel {
+        let (x, y) = parse_xy(xy, &scene)?;
+        print!("{}", refshade::debug_pixel::describe(&scene, x, y));
+        return Ok(());
+    }
+    let opts = RenderOptions {
+        threads: a.threads,
+        tile_size: a.tile_size,
+        progress: !a.quiet,
+    };
+    let (image, stats) = render(&scene, &opts)?;
+    let enc = if a.linear_png {
+        Encoding8::Linear
+    } else {
+        Encoding8::Srgb
+    };
+    output::write(&image, &out, enc)?;
+    if !a.quiet {
+        eprintln!("refshade: {} -> {}: {}", a.scene.display(), out.display(), stats.summary());
+    }
+    Ok(())
+}
+
+fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
+    let s = &mut scene.settings;
+    if let Some(name) = &a.sampler {
+        s.sampler = refshade::sampler::SamplerKind::NAMES
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, k)| *k)
+            .ok_or_else(|| Error::usage(format!("--sampler {name}: not one of center, grid, jittered, random")))?;
+    }
+    if let Some(spp) = a.spp {
+        s.spp = spp;
+        // A larger --spp on a scene that used the default centre sampler means "supersample".
+        if spp > 1 && a.sampler.is_none() && s.sampler == refshade::sampler::SamplerKind::Center {
+            s.sampler = refshade::sampler::SamplerKind::Jittered;
+        }
+    }
+    s.sampler
+        .check_spp(s.spp)
+        .map_err(|e| Error::usage(format!("--spp / --sampler: {e}")))?;
+    if let Some(seed) = a.seed {
+        s.seed = seed;
+    }
+    if a.threads == Some(0) {
+        return Err(Error::usage("--threads must be at least 1"));
+    }
+    if a.width.is_some() || a.height.is_some() {
+        let c = &scene.camera;
+        scene.camera = c
+            .with_size(a.width.unwrap_or(c.width), a.height.unwrap_or(c.height))
+            .map_err(|e| Error::usage(format!("--width / --height: {e}")))?;
+    }
+    Ok(())
+}
+
+fn parse_xy(s: &str, scene: &Scene) -> Result<(u32, u32)> {
+    let bad = || {
+        Error::usage(format!(
+            "--debug-pixel {s}: expected X,Y with 0 <= X < {} and 0 <= Y < {}",
+            scene.camera.width, scene.camera.height
+        ))
+    };
+    let (x, y) = s.split_once(',').ok_or_else(bad)?;
+    let x: u32 = x.trim().parse().map_err(|_| bad())?;
+    let y: u32 = y.trim().parse().map_err(|_| bad())?;
+    if x >= scene.camera.width || y >= scene.camera.height {
+        return Err(bad());
+    }
+    Ok((x, y))
+}
+
+fn run_export(scene: &Path, out: &Path) -> Result<()> {
+    let scene = Scene::load(scene)?;
+    let json = refshade::export::resolved_json(&scene);
+    let text = serde_json::to_string(&json)
+        .map_err(|e| Error::runtime(Some(out), format!("cannot encode JSON: {e}")))?;
+    let tmp = out.with_extension("json.partial");
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, out))
+        .map_err(|e| Error::runtime(Some(out), format!("cannot write: {e}")))
+}

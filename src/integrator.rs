@@ -1,0 +1,231 @@
+//! What a camera ray sees: the surfaces it crosses, shaded and composited front to back.
+//!
+//! A batch of rays (one tile's camera rays for one sample index) is traced layer by layer: all
+//! first hits in one accelerator call, then the rays that continue through translucent surfaces
+//! in the next, and so on, so the accelerator always receives batches (a packet traversal can
+//! replace the single-ray loop without changing this file).
+//!
+//! Compositing is exact front to back: with transmittance T (1 at the eye), a surface of colour
+//! c and alpha a adds T a c and leaves T (1 - a): the "over" operator applied in depth order
+//! through every surface, so there is no sorting artefact. A ray stops at an opaque surface,
+//! after `max_depth` surfaces, or when it leaves the scene; the background (premultiplied by
+//! its alpha) shows through what transmittance remains. The result is premultiplied RGBA with
+//! alpha = coverage.
+//!
+//! Shadows (off by default: OpenGL has none) scale a light's diffuse and specular terms by the
+//! transmittance toward it: opaque occluders block, translucent ones let 1 - alpha through.
+
+use crate::lighting;
+use crate::ray::{Hit, HitKey, Ray};
+use crate::scene::Scene;
+use crate::shading::{self, BackFaces, ClampMode};
+use crate::surface::{Surface, surface};
+use glam::{DVec3, DVec4};
+
+/// Counters a render reports; integers, so summing them per thread is deterministic.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub camera_rays: u64,
+    /// Continuation rays through translucent surfaces.
+    pub continuation_rays: u64,
+    pub shadow_rays: u64,
+}
+
+impl Counters {
+    pub fn add(&mut self, o: &Counters) {
+        self.camera_rays += o.camera_rays;
+        self.continuation_rays += o.continuation_rays;
+        self.shadow_rays += o.shadow_rays;
+    }
+
+    pub fn total(&self) -> u64 {
+        self.camera_rays + self.continuation_rays + self.shadow_rays
+    }
+}
+
+/// Shadow-ray origins move off the surface by this fraction of (1 + max |p|): 64 ulps of f32
+/// (2^-18 vs 2^-24), so the f32 traversal of the ray cannot find the surface it leaves
+/// (hard-cases A5; Mitsuba scales its offset the same way, with a larger 1500 ulps).
+const SHADOW_OFFSET: f64 = 1.0 / (1u64 << 18) as f64;
+
+/// Per-ray state while a batch is traced.
+#[derive(Clone, Copy)]
+struct Path {
+    key: HitKey,
+    color: DVec3,
+    transmittance: f64,
+    depth: u32,
+    last_object: u32,
+}
+
+/// Traces `rays` and writes each one's premultiplied RGBA to `out`.
+pub fn trace_batch(scene: &Scene, rays: &[Ray], out: &mut [DVec4], counters: &mut Counters) {
+    let settings = &scene.settings;
+    let mut paths = vec![
+        Path {
+            key: HitKey::START,
+            color: DVec3::ZERO,
+            transmittance: 1.0,
+            depth: 0,
+            last_object: u32::MAX,
+        };
+        rays.len()
+    ];
+    let mut active: Vec<usize> = (0..rays.len()).collect();
+    let mut batch_rays = Vec::with_capacity(rays.len());
+    let mut batch_keys = Vec::with_capacity(rays.len());
+    let mut hits = Vec::with_capacity(rays.len());
+    let mut first = true;
+    while !active.is_empty() {
+        batch_rays.clear();
+        batch_keys.clear();
+        batch_rays.extend(active.iter().map(|&i| rays[i]));
+        batch_keys.extend(active.iter().map(|&i| paths[i].key));
+        hits.clear();
+        hits.resize(active.len(), Hit::MISS);
+        scene
+            .geometry
+            .intersect_batch(&batch_rays, &batch_keys, &mut hits);
+        if first {
+            counters.camera_rays += active.len() as u64;
+            first = false;
+        } else {
+            counters.continuation_rays += active.len() as u64;
+        }
+
+        // Surfaces to shade; the others either left the scene or are skipped.
+        let mut shade_list: Vec<(usize, Surface)> = Vec::with_capacity(active.len());
+        let mut next = Vec::new();
+        for (j, &i) in active.iter().enumerate() {
+            let hit = &hits[j];
+            if !hit.is_hit() {
+                continue;
+            }
+            let path = &mut paths[i];
+            let s = surface(scene, &rays[i], hit);
+            let duplicate = hit.t == path.key.t && s.object == path.last_object;
+            path.key = hit.key();
+            // A ray through a shared edge meets both triangles at the same t: count the
+            // surface once (hard-cases A2). Culled back faces are passed through.
+            if duplicate || (settings.back_faces == BackFaces::Cull && !s.front) {
+                next.push(i);
+                continue;
+            }
+            shade_list.push((i, s));
+        }
+
+        let n_lights = scene.lights.len();
+        let visibility = if scene.features.shadows {
+            shadow_visibility(scene, &shade_list, counters)
+        } else {
+            Vec::new()
+        };
+        for (k, (i, s)) in shade_list.iter().enumerate() {
+            let vis = |l: usize| {
+                if visibility.is_empty() {
+                    1.0
+                } else {
+                    visibility[k * n_lights + l]
+                }
+            };
+            let mut c = shading::fragment(scene, s, &vis);
+            if settings.clamp == ClampMode::Output {
+                c = shading::clamp01(c);
+            }
+            let path = &mut paths[*i];
+            let alpha = c.w.clamp(0.0, 1.0);
+            path.color += path.transmittance * alpha * c.truncate();
+            path.transmittance *= 1.0 - alpha;
+            path.depth += 1;
+            path.last_object = s.object;
+            if path.transmittance > 0.0 && path.depth < settings.max_depth {
+                next.push(*i);
+            }
+        }
+        next.sort_unstable();
+        active = next;
+    }
+    let bg = settings.background;
+    for (o, p) in out.iter_mut().zip(&paths) {
+        let t = p.transmittance;
+        *o = (p.color + t * bg.w * bg.truncate()).extend(1.0 - t + t * bg.w);
+    }
+}
+
+/// Shadow factor of every (surface, light) pair, row-major by surface.
+fn shadow_visibility(
+    scene: &Scene,
+    surfaces: &[(usize, Surface)],
+    counters: &mut Counters,
+) -> Vec<f64> {
+    let n_lights = scene.lights.len();
+    let mut vis = vec![1.0; surfaces.len() * n_lights];
+    let mut rays = Vec::new();
+    let mut slots = Vec::new();
+    for (k, (_, s)) in surfaces.iter().enumerate() {
+        for (l, light) in scene.lights.iter().enumerate() {
+            if let Some(ray) = shadow_ray(s, light) {
+                rays.push(ray);
+                slots.push(k * n_lights + l);
+            }
+        }
+    }
+    counters.shadow_rays += rays.len() as u64;
+    if scene.features.translucency {
+        for (ray, slot) in rays.iter().zip(&slots) {
+            vis[*slot] = transmittance(scene, ray);
+        }
+    } else {
+        let keys = vec![HitKey::START; rays.len()];
+        let mut blocked = vec![false; rays.len()];
+        scene.geometry.occluded_batch(&rays, &keys, &mut blocked);
+        for (b, slot) in blocked.iter().zip(&slots) {
+            if *b {
+                vis[*slot] = 0.0;
+            }
+        }
+    }
+    vis
+}
+
+/// The ray from surface `s` toward `light`, starting just off the surface on the light's side;
+/// t in (0, 1] reaches a point light, t > 0 unbounded a directional one.
+pub fn shadow_ray(s: &Surface, light: &crate::light::Light) -> Option<Ray> {
+    let (l, dist, _) = lighting::light_geometry(light, s.p)?;
+    let side = if s.ng.dot(l) < 0.0 { -1.0 } else { 1.0 };
+    let origin = s.p + side * SHADOW_OFFSET * (1.0 + s.p.abs().max_element()) * s.ng;
+    Some(if dist.is_finite() {
+        let target = s.p + l * dist;
+        Ray {
+            origin,
+            dir: target - origin,
+            t_max: 1.0,
+        }
+    } else {
+        Ray::new(origin, l)
+    })
+}
+
+/// Transmittance along a shadow ray through translucent occluders: the product of (1 - alpha)
+/// of the front material of every surface crossed (a shared edge counted once).
+fn transmittance(scene: &Scene, ray: &Ray) -> f64 {
+    let mut t = 1.0;
+    let mut key = HitKey::START;
+    let mut last_object = u32::MAX;
+    loop {
+        let hit = scene.geometry.intersect(ray, key);
+        if !hit.is_hit() {
+            return t;
+        }
+        let object = scene.object_of(hit.prim);
+        if !(hit.t == key.t && object == last_object) {
+            let m = scene.objects[object as usize].material;
+            t *= 1.0 - scene.materials[m].alpha();
+            if t == 0.0 {
+                return 0.0;
+            }
+        }
+        key = hit.key();
+        last_object = object;
+    }
+}

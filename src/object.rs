@@ -1,0 +1,232 @@
+//! Objects: a shape (an analytic primitive, a tessellated built-in or an OBJ mesh), a transform,
+//! a material and a shading mode.
+//!
+//! The transform is scale, then rotate (about an axis, degrees, counter-clockwise looking down
+//! the axis), then translate: p_world = T R S p_object. Meshes are transformed to world space
+//! once at load, positions in f64 rounded to f32, normals by the inverse transpose and
+//! renormalised; a mirroring transform reverses the winding so the front stays the front.
+
+use crate::analytic::AnalyticKind;
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use crate::normals::{NormalWeighting, compute_vertex_normals};
+use crate::obj;
+use crate::scene_file::ObjectFile;
+use crate::shading::ShadingMode;
+use crate::transform::Transform;
+use crate::validate::Ctx;
+use crate::{shapes, teapot};
+use glam::{DVec3, Vec3};
+use std::path::Path;
+
+/// The built-in shapes and OBJ meshes, as named in scene files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShapeKind {
+    Sphere,
+    Plane,
+    Disk,
+    Mesh,
+    TessSphere,
+    Cylinder,
+    Box,
+    Torus,
+    Teapot,
+}
+
+impl ShapeKind {
+    pub const NAMES: [(&'static str, ShapeKind); 9] = [
+        ("sphere", ShapeKind::Sphere),
+        ("plane", ShapeKind::Plane),
+        ("disk", ShapeKind::Disk),
+        ("mesh", ShapeKind::Mesh),
+        ("tess_sphere", ShapeKind::TessSphere),
+        ("cylinder", ShapeKind::Cylinder),
+        ("box", ShapeKind::Box),
+        ("torus", ShapeKind::Torus),
+        ("teapot", ShapeKind::Teapot),
+    ];
+
+    pub fn analytic(self) -> Option<AnalyticKind> {
+        match self {
+            ShapeKind::Sphere => Some(AnalyticKind::Sphere),
+            ShapeKind::Plane => Some(AnalyticKind::Plane),
+            ShapeKind::Disk => Some(AnalyticKind::Disk),
+            _ => None,
+        }
+    }
+}
+
+/// Names of the vertex-normal weightings in scene files.
+pub const WEIGHTING_NAMES: [(&str, NormalWeighting); 3] = [
+    ("uniform", NormalWeighting::Uniform),
+    ("area", NormalWeighting::Area),
+    ("angle", NormalWeighting::Angle),
+];
+
+/// Default tessellation level of the built-in meshes.
+pub const DEFAULT_TESSELLATION: u32 = 16;
+/// Largest tessellation level: a teapot at 1024 is 64 M triangles, beyond this machine's memory.
+pub const MAX_TESSELLATION: u32 = 1024;
+
+/// The parsed geometry of one scene object, in object space, before it joins the scene.
+pub struct ObjectSource {
+    pub shape: ShapeKind,
+    pub transform: Transform,
+    /// Meshes in object space with their MTL materials (one part for built-in shapes).
+    pub parts: Vec<obj::ObjPart>,
+    pub shading: Option<ShadingMode>,
+}
+
+/// Reads an `[[objects]]` entry: validates its keys and builds its mesh in object space.
+pub fn load_object(
+    f: &ObjectFile,
+    i: usize,
+    scene_dir: &Path,
+    ctx: Ctx,
+    default_weighting: NormalWeighting,
+    default_crease: Option<f64>,
+) -> Result<ObjectSource> {
+    let key = |k: &str| format!("objects[{i}].{k}");
+    let Some(shape_name) = f.shape.as_deref() else {
+        return Err(ctx.err(&key("shape"), "is required"));
+    };
+    let shape = ctx.choice(&key("shape"), Some(shape_name), &ShapeKind::NAMES, ShapeKind::Mesh)?;
+    let shading = match f.shading.as_deref() {
+        None => None,
+        s => Some(ctx.choice(&key("shading"), s, &ShadingMode::NAMES, ShadingMode::Phong)?),
+    };
+    if shape.analytic().is_some()
+        && matches!(shading, Some(ShadingMode::Flat | ShadingMode::Gouraud))
+    {
+        return Err(ctx.err(
+            &key("shading"),
+            "an analytic shape has no triangles to shade flat or per vertex: \
+             use \"phong\" or \"faceted\", or a tessellated shape",
+        ));
+    }
+    let transform = transform_of(f, i, ctx)?;
+    let weighting = ctx.choice(
+        &key("normal_weighting"),
+        f.normal_weighting.as_deref(),
+        &WEIGHTING_NAMES,
+        default_weighting,
+    )?;
+    let crease = match f.crease_deg {
+        Some(c) => Some(ctx.in_range(&key("crease_deg"), c, 0.0, 180.0)?),
+        None => default_crease,
+    };
+    let n = f.tessellation.unwrap_or(DEFAULT_TESSELLATION);
+    if f.tessellation.is_some() && !tessellated(shape) {
+        return Err(ctx.err(&key("tessellation"), "only tessellated shapes take a level"));
+    }
+    if n > MAX_TESSELLATION {
+        return Err(ctx.err(&key("tessellation"), format!("{n}: at most {MAX_TESSELLATION}")));
+    }
+    if f.capped.is_some() && shape != ShapeKind::Cylinder {
+        return Err(ctx.err(&key("capped"), "only a cylinder can be capped"));
+    }
+    if f.mesh.is_some() != (shape == ShapeKind::Mesh) {
+        return Err(ctx.err(
+            &key("mesh"),
+            "an OBJ file is given exactly when shape = \"mesh\"",
+        ));
+    }
+    let built = |m: std::result::Result<Mesh, String>| {
+        m.map(|mesh| {
+            vec![obj::ObjPart {
+                name: shape_name.to_string(),
+                mesh,
+                material: None,
+                unused_maps: Vec::new(),
+            }]
+        })
+        .map_err(|e| ctx.err(&key("tessellation"), e))
+    };
+    let mut parts = match shape {
+        ShapeKind::Sphere | ShapeKind::Plane | ShapeKind::Disk => Vec::new(),
+        ShapeKind::Mesh => obj::load(&scene_dir.join(f.mesh.as_deref().unwrap_or_default()))?,
+        ShapeKind::TessSphere => built(shapes::tess_sphere(n))?,
+        ShapeKind::Cylinder => built(shapes::cylinder(n, f.capped.unwrap_or(true)))?,
+        ShapeKind::Box => built(shapes::box_shape(n))?,
+        ShapeKind::Torus => built(shapes::torus(n))?,
+        ShapeKind::Teapot => built(teapot::teapot(n))?,
+    };
+    for part in &mut parts {
+        if f.recompute_normals.unwrap_or(false) || !part.mesh.has_normals() {
+            part.mesh = compute_vertex_normals(&part.mesh, weighting, crease);
+        }
+    }
+    Ok(ObjectSource {
+        shape,
+        transform,
+        parts,
+        shading,
+    })
+}
+
+fn tessellated(shape: ShapeKind) -> bool {
+    matches!(
+        shape,
+        ShapeKind::TessSphere
+            | ShapeKind::Cylinder
+            | ShapeKind::Box
+            | ShapeKind::Torus
+            | ShapeKind::Teapot
+    )
+}
+
+fn transform_of(f: &ObjectFile, i: usize, ctx: Ctx) -> Result<Transform> {
+    let key = |k: &str| format!("objects[{i}].{k}");
+    let scale = ctx.finite3(&key("scale"), f.scale.unwrap_or([1.0; 3]))?;
+    for (c, s) in scale.to_array().into_iter().enumerate() {
+        if s == 0.0 {
+            return Err(ctx.err(
+                &format!("{}[{c}]", key("scale")),
+                "0 is not allowed: a scale factor must be non-zero (negative mirrors)",
+            ));
+        }
+    }
+    let [ax, ay, az, angle] = f.rotate.unwrap_or([0.0, 1.0, 0.0, 0.0]);
+    let axis = ctx.finite3(&key("rotate"), [ax, ay, az])?;
+    let angle = ctx.finite(&format!("{}[3]", key("rotate")), angle)?;
+    if axis.length() == 0.0 {
+        return Err(ctx.err(&key("rotate"), "the axis [x, y, z] must not be the zero vector"));
+    }
+    let translate = ctx.finite3(&key("translate"), f.translate.unwrap_or([0.0; 3]))?;
+    Ok(Transform::from_srt(scale, axis, angle, translate))
+}
+
+/// The mesh in world space: positions through `t` (f64, then rounded to f32), normals through
+/// the inverse transpose, winding reversed by a mirroring transform.
+pub fn to_world(mesh: &Mesh, t: &Transform, file: &Path, what: &str) -> Result<Mesh> {
+    let mut out = mesh.clone();
+    for p in &mut out.positions {
+        *p = t.point(p.as_dvec3()).as_vec3();
+        if !p.is_finite() {
+            return Err(Error::input(
+                file,
+                format!("{what}: a vertex leaves the f32 range after its transform"),
+            ));
+        }
+    }
+    for n in &mut out.normals {
+        let w = t.normal(n.as_dvec3());
+        *n = w.try_normalize().unwrap_or(DVec3::Z).as_vec3();
+    }
+    if t.swaps_handedness() {
+        for tri in out
+            .indices
+            .iter_mut()
+            .chain(out.normal_indices.iter_mut())
+            .chain(out.uv_indices.iter_mut())
+        {
+            tri.swap(1, 2);
+        }
+    }
+    Ok(out)
+}
+
+/// The world-space corner positions of every triangle, for the accelerator.
+pub fn triangles(mesh: &Mesh) -> impl Iterator<Item = [Vec3; 3]> + '_ {
+    (0..mesh.triangle_count()).map(|f| mesh.corners(f))
+}

@@ -1,0 +1,267 @@
+//! The render loop: tiles in parallel (rayon), and within a tile one batch of coherent camera
+//! rays per sample index, handed to the integrator as a whole.
+//!
+//! Every pixel's value depends only on the scene, the pixel and the seed: samples come from a
+//! stateless sampler, each tile sums its pixels' samples in sample order, and counters are
+//! integers. So the image is identical bit for bit at any thread count and tile size.
+
+use crate::error::{Error, Result};
+use crate::film::{Channel, Image, LayerData, PixelSum};
+use crate::integrator::{Counters, trace_batch};
+use crate::ray::{HitKey, Ray};
+use crate::scene::{Layer, Scene};
+use crate::shading::BackFaces;
+use crate::surface::surface;
+use glam::DVec4;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    /// Worker threads; None: rayon's default (one per core).
+    pub threads: Option<usize>,
+    /// Side of the square tiles, pixels.
+    pub tile_size: u32,
+    /// Show a progress bar on stderr (only if stderr is a terminal).
+    pub progress: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            threads: None,
+            tile_size: 16,
+            progress: false,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stats {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub counters: Counters,
+    pub seconds: f64,
+    pub discarded: u64,
+}
+
+impl Stats {
+    /// The one-line summary printed after a render.
+    pub fn summary(&self) -> String {
+        let rays = self.counters.total();
+        format!(
+            "{}x{}, {} spp, {} rays ({} camera, {} shadow, {} continuation), {:.3} s, {:.2} M rays/s, {} non-finite samples discarded",
+            self.width,
+            self.height,
+            self.spp,
+            rays,
+            self.counters.camera_rays,
+            self.counters.shadow_rays,
+            self.counters.continuation_rays,
+            self.seconds,
+            rays as f64 / self.seconds.max(1e-9) / 1e6,
+            self.discarded
+        )
+    }
+}
+
+struct Tile {
+    x0: u32,
+    y0: u32,
+    w: u32,
+    h: u32,
+}
+
+struct TileResult {
+    pixels: Vec<[f32; 4]>,
+    counters: Counters,
+    discarded: u64,
+}
+
+/// Time after which the progress bar appears: shorter renders stay silent.
+const PROGRESS_DELAY: Duration = Duration::from_secs(1);
+
+pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
+    if opts.tile_size == 0 {
+        return Err(Error::usage("tile size must be at least 1"));
+    }
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = opts.threads {
+        builder = builder.num_threads(n);
+    }
+    let pool = builder
+        .build()
+        .map_err(|e| Error::runtime(None, format!("cannot start worker threads: {e}")))?;
+    let start = Instant::now();
+    let cam = &scene.camera;
+    let ts = opts.tile_size;
+    let mut tiles = Vec::new();
+    for y0 in (0..cam.height).step_by(ts as usize) {
+        for x0 in (0..cam.width).step_by(ts as usize) {
+            tiles.push(Tile {
+                x0,
+                y0,
+                w: ts.min(cam.width - x0),
+                h: ts.min(cam.height - y0),
+            });
+        }
+    }
+    let bar = ProgressBar::with_draw_target(Some(tiles.len() as u64), ProgressDrawTarget::hidden());
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% tiles, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let show = opts.progress && std::io::stderr().is_terminal();
+    let results: Vec<TileResult> = pool.install(|| {
+        tiles
+            .par_iter()
+            .map(|t| {
+                let r = render_tile(scene, t);
+                if show && bar.is_hidden() && start.elapsed() > PROGRESS_DELAY {
+                    bar.set_draw_target(ProgressDrawTarget::stderr());
+                }
+                bar.inc(1);
+                r
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+
+    let mut image = Image::new(cam.width, cam.height);
+    let mut counters = Counters::default();
+    let mut discarded = 0;
+    for (t, r) in tiles.iter().zip(&results) {
+        for y in 0..t.h {
+            for x in 0..t.w {
+                image.pixels[((t.y0 + y) * cam.width + t.x0 + x) as usize] =
+                    r.pixels[(y * t.w + x) as usize];
+            }
+        }
+        counters.add(&r.counters);
+        discarded += r.discarded;
+    }
+    if !scene.settings.layers.is_empty() {
+        image.layers = pool.install(|| layers(scene));
+    }
+    let stats = Stats {
+        width: cam.width,
+        height: cam.height,
+        spp: scene.settings.spp,
+        counters,
+        seconds: start.elapsed().as_secs_f64(),
+        discarded,
+    };
+    Ok((image, stats))
+}
+
+fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
+    let s = &scene.settings;
+    let n = (t.w * t.h) as usize;
+    let mut sums = vec![PixelSum::default(); n];
+    let mut rays = Vec::with_capacity(n);
+    let mut out = vec![DVec4::ZERO; n];
+    let mut counters = Counters::default();
+    for index in 0..s.spp {
+        rays.clear();
+        for y in t.y0..t.y0 + t.h {
+            for x in t.x0..t.x0 + t.w {
+                let (dx, dy) = s.sampler.offset(x, y, index, s.spp, s.seed);
+                rays.push(scene.camera.ray(x as f64 + dx, y as f64 + dy));
+            }
+        }
+        trace_batch(scene, &rays, &mut out, &mut counters);
+        for (sum, c) in sums.iter_mut().zip(&out) {
+            sum.add(*c);
+        }
+    }
+    TileResult {
+        pixels: sums.iter().map(PixelSum::value).collect(),
+        counters,
+        discarded: sums.iter().map(|p| p.discarded as u64).sum(),
+    }
+}
+
+/// The extra layers, from one ray through each pixel centre and its first visible surface
+/// (culled back faces skipped). Misses: depth +inf, normals and uv 0, ids u32::MAX.
+fn layers(scene: &Scene) -> Vec<LayerData> {
+    let cam = &scene.camera;
+    let (w, h) = (cam.width, cam.height);
+    let rows: Vec<Vec<Option<crate::surface::Surface>>> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            (0..w)
+                .map(|x| first_surface(scene, &cam.ray(x as f64 + 0.5, y as f64 + 0.5)))
+                .collect()
+        })
+        .collect();
+    let surfs: Vec<_> = rows.into_iter().flatten().collect();
+    let f = |g: &dyn Fn(&crate::surface::Surface) -> f32, miss: f32| {
+        Channel::F32(surfs.iter().map(|s| s.as_ref().map_or(miss, g)).collect())
+    };
+    let u = |g: &dyn Fn(&crate::surface::Surface) -> u32| {
+        Channel::U32(surfs.iter().map(|s| s.as_ref().map_or(u32::MAX, g)).collect())
+    };
+    scene
+        .settings
+        .layers
+        .iter()
+        .map(|layer| match layer {
+            Layer::Depth => LayerData {
+                name: "depth",
+                channels: vec![("Z", f(&|s| s.t as f32, f32::INFINITY))],
+            },
+            Layer::GeometricNormal => LayerData {
+                name: "Ng",
+                channels: vec![
+                    ("X", f(&|s| s.ng.x as f32, 0.0)),
+                    ("Y", f(&|s| s.ng.y as f32, 0.0)),
+                    ("Z", f(&|s| s.ng.z as f32, 0.0)),
+                ],
+            },
+            Layer::ShadingNormal => LayerData {
+                name: "Ns",
+                channels: vec![
+                    ("X", f(&|s| s.ns.x as f32, 0.0)),
+                    ("Y", f(&|s| s.ns.y as f32, 0.0)),
+                    ("Z", f(&|s| s.ns.z as f32, 0.0)),
+                ],
+            },
+            Layer::Uv => LayerData {
+                name: "uv",
+                channels: vec![
+                    ("U", f(&|s| s.uv.x as f32, 0.0)),
+                    ("V", f(&|s| s.uv.y as f32, 0.0)),
+                ],
+            },
+            Layer::ObjectId => LayerData {
+                name: "object_id",
+                channels: vec![("id", u(&|s| s.object))],
+            },
+            Layer::TriangleId => LayerData {
+                name: "triangle_id",
+                channels: vec![("id", u(&|s| if s.corners.is_some() { s.face } else { u32::MAX }))],
+            },
+        })
+        .collect()
+}
+
+/// The first surface a ray shows (skipping culled back faces), for layers and --debug-pixel.
+pub fn first_surface(scene: &Scene, ray: &Ray) -> Option<crate::surface::Surface> {
+    let mut key = HitKey::START;
+    loop {
+        let hit = scene.geometry.intersect(ray, key);
+        if !hit.is_hit() {
+            return None;
+        }
+        let s = surface(scene, ray, &hit);
+        if scene.settings.back_faces == BackFaces::Cull && !s.front {
+            key = hit.key();
+            continue;
+        }
+        return Some(s);
+    }
+}
