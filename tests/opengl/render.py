@@ -300,6 +300,9 @@ def _egl_proc(name, restype, *argtypes):
 
 GL_DITHER = 0x0BD0
 GL_COLOR, GL_DEPTH = 0x1800, 0x1801
+GL_SHADING_LANGUAGE_VERSION = 0x8B8C
+# Phong varyings: fN, fV and one vec3 per light, within llvmpipe's 128 varying components.
+MAX_PHONG_LIGHTS = 40
 
 
 class GL:
@@ -310,8 +313,9 @@ class GL:
         self.mgl = moderngl
         self.ctx = moderngl.create_standalone_context(backend="egl")
         info = self.ctx.info
-        self.info = {k: info.get(k) for k in ("GL_VENDOR", "GL_RENDERER", "GL_VERSION",
-                                              "GL_SHADING_LANGUAGE_VERSION")}
+        self.info = {k: info.get(k) for k in ("GL_VENDOR", "GL_RENDERER", "GL_VERSION")}
+        glsl = _egl_proc("glGetString", ctypes.c_char_p, ctypes.c_uint)(GL_SHADING_LANGUAGE_VERSION)
+        self.info["GL_SHADING_LANGUAGE_VERSION"] = glsl.decode() if glsl else None
         self.info["moderngl"] = moderngl.__version__
         # Dithering is on by default in GL and may perturb UNORM writes; llvmpipe ignores it,
         # but turn it off so that the stored bytes are the plain conversion of the colour.
@@ -391,6 +395,10 @@ class Renderer:
         back_faces = r.get("back_faces", "one_sided")
         lights = eye_lights(scene, view)
         max_lights = max(1, len(lights))
+        if max_lights > MAX_PHONG_LIGHTS and any(
+                o["shading"] in ("phong", "faceted") for o in scene["objects"]):
+            raise SceneError(f"{len(lights)} lights: the Phong shaders pass one varying per "
+                             f"light and take at most {MAX_PHONG_LIGHTS}")
         normal_matrix = np.linalg.inv(view[:3, :3]).T
         common = {"ModelView": view, "Projection": proj, "NormalMatrix": normal_matrix,
                   "PhongSpecular": r.get("specular", "blinn") == "phong",
