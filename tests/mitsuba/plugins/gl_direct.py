@@ -35,7 +35,7 @@ from .gl_light import GLLight
 
 
 def _vec(props, name, default):
-    return [float(x) for x in (props.get(name) if props.has_property(name) else default)]
+    return [float(x) for x in (props.get(name) if name in props else default)]
 
 
 class GLDirect(mi.SamplingIntegrator):
@@ -51,9 +51,10 @@ class GLDirect(mi.SamplingIntegrator):
             raise ValueError(f'gl_direct: back_faces = {self.back_faces!r}')
 
     def _first_hit(self, scene, ray, active):
+        """(ray, si) of the visible surface; ray is the one that hit it."""
         si = scene.ray_intersect(ray, active)
         if self.back_faces != 'cull':
-            return si
+            return ray, si
         # GL culls back faces before the depth test, so the visible surface is the first front
         # face along the ray: step through the back faces until a front face or nothing is hit.
         ray = mi.Ray3f(ray)
@@ -65,13 +66,20 @@ class GLDirect(mi.SamplingIntegrator):
             ray = si.spawn_ray(ray.d)
             return ray, scene.ray_intersect(ray, is_back(ray, si))
 
-        ray, si = dr.while_loop((ray, si), is_back, step)
-        return si
+        return dr.while_loop((ray, si), is_back, step)
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
-        si = self._first_hit(scene, ray, active)
+        ray, si = self._first_hit(scene, ray, active)
         hit = active & si.is_valid()
         bsdf = si.bsdf(ray)
+        # The hit point as a ray caster computes it, o + t d. Mitsuba's own si.p interpolates
+        # barycentrics, which for the large rectangle standing in for an unbounded plane are
+        # quantised to (half-size) * 2^-24 (6 cm at 1e6): t, computed in its local frame, is not.
+        si.p = dr.select(hit, ray(si.t), si.p)
+        # Only the normal of the shading frame matters to GL's isotropic terms. Rebuild the
+        # tangents from it: `rectangle` keeps its scaled, non-orthonormal dp/du, dp/dv there and
+        # `ellipsoids` leaves them zero, either of which would distort si.to_local.
+        si.sh_frame = mi.Frame3f(si.sh_frame.n)
         v = dr.normalize(mi.Point3f(self.eye) - si.p)
         si.wi = si.to_local(v)
 

@@ -37,7 +37,7 @@ import mitsuba as mi
 
 
 def _vec(props, name, default):
-    return [float(x) for x in (props.get(name) if props.has_property(name) else default)]
+    return [float(x) for x in (props.get(name) if name in props else default)]
 
 
 class GLLight(mi.Emitter):

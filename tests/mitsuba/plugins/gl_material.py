@@ -48,7 +48,7 @@ ALL_COMPONENTS = 0xFFFFFFFF  # BSDFContext.component when no single component is
 
 
 def _vec(props, name, default):
-    return [float(x) for x in (props.get(name) if props.has_property(name) else default)]
+    return [float(x) for x in (props.get(name) if name in props else default)]
 
 
 def _gl_power(x, e):
