@@ -31,9 +31,12 @@ Conventions, each matched to refshade's (tests/bridge/README.md):
 - Near/far clipping: refshade has none; near_clip is 1e-9 of the far clip, far_clip 4x the
   distance from the eye to the farthest geometry.
 - Film: hdrfilm, pixel_format rgba, component_format float32 (the default would be float16);
-  HDR values, no clamping. The EXR's A channel is refshade's alpha (the diffuse alpha of the
-  material hit, the background's alpha on a miss), averaged over the samples like the colour;
-  with opaque materials and a transparent background it equals Mitsuba's coverage alpha.
+  HDR values, no clamping. The EXR holds refshade's premultiplied RGBA: surfaces composited
+  front to back by their diffuse alpha over the background (plugins/gl_direct.py), alpha =
+  1 - T + T b_a, averaged over the samples. With opaque materials and background alpha 0 that
+  alpha is the coverage, equal to Mitsuba's own A channel (returned by render() as well).
+- render.max_depth (optional; refshade's default 64, which it does not export): the most
+  surfaces a camera ray composites through translucent materials.
 - Radiometry and sidedness: see plugins/gl_material.py (no 1/pi, no pi, GL's two-sidedness).
 - Shapes: "mesh" -> an in-memory Mitsuba mesh in world space; "phong" shading uses the JSON's
   vertex normals (set explicitly, so Mitsuba does not recompute them), "faceted" sets
@@ -60,6 +63,8 @@ SAMPLERS = ('stratified_grid', 'independent')
 # Half-size of the rectangle standing in for an unbounded plane, in units of the eye's
 # distance to the plane (see unbounded_plane_rectangle).
 PLANE_HALF_SIZE_PER_EYE_HEIGHT = 1e6
+# refshade's render.max_depth default (src/scene.rs DEFAULT_MAX_DEPTH); the export omits it.
+REFSHADE_DEFAULT_MAX_DEPTH = 64
 
 
 class BridgeError(Exception):
@@ -107,12 +112,12 @@ KEYS = {
     'camera': {'projection', 'eye', 'target', 'up', 'fov_y_deg', 'view_height', 'width',
                'height', 'world_from_camera'},
     'render': {'spp', 'sampler', 'specular', 'shadows', 'clamp', 'back_faces', 'global_ambient',
-               'background', 'seed'},
+               'background', 'seed', 'max_depth'},
     'light': {'kind', 'position', 'ambient', 'diffuse', 'specular', 'attenuation',
               'spot_direction', 'spot_cutoff_deg', 'spot_exponent'},
     'object': {'name', 'id', 'shape', 'shading', 'material', 'back_material',
                'world_from_object', 'mesh'},
-    'material': {'ambient', 'diffuse', 'specular', 'emission', 'shininess'},
+    'material': {'name', 'ambient', 'diffuse', 'specular', 'emission', 'shininess'},
     'mesh': {'positions', 'indices', 'normals', 'normal_indices', 'uvs', 'uv_indices'},
 }
 
@@ -373,6 +378,10 @@ def build_scene(doc, spp, sampler, seed):
         raise BridgeError(f'render.shadows = {shadows!r}: must be true or false')
     global_ambient = _numbers(rend, 'global_ambient', 'render', 4)[:3]
     background = _numbers(rend, 'background', 'render', 4)
+    max_depth = rend.get('max_depth', REFSHADE_DEFAULT_MAX_DEPTH)
+    if not (isinstance(max_depth, int) and max_depth >= 1):
+        raise BridgeError(f'render.max_depth = {max_depth!r}: must be an integer >= 1')
+    translucent = False
 
     eye = np.array(_numbers(cam, 'eye', 'camera', 3))
     shapes, extent_points = {}, [eye]
@@ -397,6 +406,7 @@ def build_scene(doc, spp, sampler, seed):
         back = obj.get('back_material')
         if back is not None and back_faces == 'two_sided':
             bsdf_props.update(_material_props(back, f'{path}.back_material', prefix='back_'))
+        translucent |= bsdf_props['alpha'] < 1 or bsdf_props.get('back_alpha', 1.0) < 1
         bsdf = mi.load_dict({k2: (mi.ScalarVector3d(v) if isinstance(v, list) else v)
                              for k2, v in bsdf_props.items()})
         m = _matrix(obj, 'world_from_object', path)
@@ -487,7 +497,8 @@ def build_scene(doc, spp, sampler, seed):
                        'global_ambient': mi.ScalarVector3d(global_ambient),
                        'background': mi.ScalarVector3d(background[:3]),
                        'background_alpha': background[3], 'shadows': shadows,
-                       'back_faces': back_faces},
+                       'back_faces': back_faces, 'translucent': translucent,
+                       'max_depth': max_depth},
         'sensor': sensor,
     }
     scene.update(shapes)
@@ -506,7 +517,7 @@ def default_sampling(doc):
 
 
 def render(doc, spp, sampler, seed):
-    """Render doc; returns (rgba float32 array (H, W, 4), Mitsuba's coverage alpha (H, W))."""
+    """Render doc; returns (premultiplied RGBA float32 (H, W, 4), Mitsuba's coverage (H, W))."""
     mi = init_mitsuba()
     scene = build_scene(doc, spp, sampler, seed)
     image = np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)

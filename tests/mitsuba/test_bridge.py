@@ -461,15 +461,38 @@ def test_orthographic_scaling_and_pixel_footprints():
     assert np.array_equal(coverage, expected), 'opaque material: alpha = coverage'
 
 
-def test_alpha_is_diffuse_alpha_and_background_alpha():
+def _right_half(z, mat, name):
+    p = [(0, -10, z), (10, -10, z), (10, 10, z), (0, 10, z)]      # x >= 0: columns 4..7
+    return mesh_object(p, [(0, 1, 2), (0, 2, 3)], mat=mat, name=name)
+
+
+def test_premultiplied_compositing_over_the_background():
+    # refshade (src/integrator.rs): a surface of colour c, alpha a adds T a c and leaves
+    # T (1 - a); the background adds T b_a b_rgb; alpha = 1 - T + T b_a.
     cam = camera(eye=(0, 0, 5), width=8, height=4, ortho_height=4.0)
-    p = [(0, -10, 0), (10, -10, 0), (10, 10, 0), (0, 10, 0)]      # right half of the image
-    obj = mesh_object(p, [(0, 1, 2), (0, 2, 3)], mat=material(diffuse=(0, 0, 0), alpha=0.25))
-    doc = scene(cam, [], [obj], background=(0.1, 0.2, 0.3, 0.5))
+    bg = np.array([0.1, 0.2, 0.3])
+    e = np.array([0.4, 0.2, 0.8])
+    obj = _right_half(0, material(diffuse=(0, 0, 0), emission=e, alpha=0.25), 'glass')
+    doc = scene(cam, [], [obj], background=(*bg, 0.5))
     rgba, coverage = bridge.render(doc, 4, 'stratified_grid', 0)
-    assert np.all(rgba[:, :4, 3] == 0.5) and np.all(rgba[:, 4:, 3] == 0.25)
-    assert np.all(rgba[:, :4, :3] == np.float32([0.1, 0.2, 0.3]))
+    assert_close(rgba[:, :4], np.broadcast_to([*(0.5 * bg), 0.5], (4, 4, 4)), rtol=F32_RTOL,
+                 atol=0, what='miss: b_a b_rgb, alpha b_a')
+    assert_close(rgba[:, 4:], np.broadcast_to([*(0.25 * e + 0.75 * 0.5 * bg), 0.625], (4, 4, 4)),
+                 rtol=F32_RTOL, atol=0, what='one translucent surface over the background')
     assert np.all(coverage[:, :4] == 0) and np.all(coverage[:, 4:] == 1)
+
+
+def test_compositing_through_layers_stops_at_max_depth():
+    cam = camera(eye=(0, 0, 5), width=8, height=4, ortho_height=4.0)
+    layers = [_right_half(1, material(diffuse=(0, 0, 0), emission=(1, 0, 0), alpha=0.5), 'a'),
+              _right_half(0, material(diffuse=(0, 0, 0), emission=(0, 1, 0), alpha=0.5), 'b'),
+              _right_half(-1, material(diffuse=(0, 0, 0), emission=(0, 0, 1)), 'wall')]
+    doc = scene(cam, [], layers, background=(1, 1, 1, 1))
+    img = render(doc)
+    assert_close(img[0, 6], [0.5, 0.25, 0.25, 1.0], rtol=F32_RTOL, atol=0, what='three layers')
+    doc['render']['max_depth'] = 2                  # the wall is not reached: T = 1/4 remains
+    img = render(doc)
+    assert_close(img[0, 6], [0.75, 0.5, 0.25, 1.0], rtol=F32_RTOL, atol=0, what='max_depth 2')
 
 
 def test_grid_sampler_is_the_same_for_every_seed():
@@ -571,7 +594,7 @@ def test_unbounded_plane_to_the_horizon():
                    shininess=8)
     lights = [light((0, 1, 0.3, 0)), light((1, 2, -3, 1), attenuation=(0, 0, 1))]
     doc = scene(cam, lights, [analytic('plane', np.eye(4), mat=mat)],
-                global_ambient=(0.1, 0.1, 0.1), background=(0.0, 0.0, 0.25, 0.0))
+                global_ambient=(0.1, 0.1, 0.1), background=(0.0, 0.0, 0.25, 1.0))
     img = render(doc)
     o, d = pixel_rays(cam)
     o, d = o[:, :, 0], d[:, :, 0]
@@ -583,7 +606,7 @@ def test_unbounded_plane_to_the_horizon():
     v = unit(o - p)
     n = np.broadcast_to([0, 1.0, 0], p.shape)
     assert_close(img[hit][:, :3], gl_colour(doc, p, n, v, mat)[hit], what='plane')
-    assert np.all(img[sky] == np.float32([0, 0, 0.25, 0]))
+    assert np.all(img[sky] == np.float32([0, 0, 0.25, 1]))
 
 
 def test_disk_with_non_uniform_scale():
@@ -637,6 +660,24 @@ def test_shadow_rays_keep_only_the_ambient_term():
         assert_close(img[lit][:, 0], full[lit], what='lit')
         assert_close(img[blocked][:, 0], (ambient if shadows else full)[blocked],
                      what=f'shadows = {shadows}')
+
+
+def test_translucent_occluder_lets_one_minus_alpha_through():
+    # A quad with alpha 0.25 between a directional light and the floor: the floor's diffuse
+    # term is scaled by 1 - 0.25 in its shadow; its ambient term is not.
+    cam = _top_down(16)
+    floor = quad(mat=material(ambient=(0.2, 0.2, 0.2), diffuse=(0.5, 0.5, 0.5)), name='floor')
+    p = [(0, -10, 1), (10, -10, 1), (10, 10, 1), (0, 10, 1)]
+    screen = mesh_object(p, [(0, 2, 1), (0, 3, 2)], name='screen',      # faces down
+                         mat=material(diffuse=(0, 0, 0), alpha=0.25))
+    doc = scene(cam, [light((0, 0, 1, 0), ambient=(1, 1, 1))], [floor, screen], shadows=True)
+    img = render(doc)
+    # Left half: floor in full light, 0.2 + 0.5. Right half: seen through the screen (which
+    # faces away from the camera and, one-sided, is lit by nothing: its colour is 0), so
+    # 0.75 (0.2 + 0.75 * 0.5).
+    assert_close(img[:, :8, 0], np.full((16, 8), 0.7), rtol=F32_RTOL, atol=0, what='unshadowed')
+    assert_close(img[:, 8:, 0], np.full((16, 8), 0.75 * (0.2 + 0.75 * 0.5)), rtol=F32_RTOL,
+                 atol=0, what='under the translucent screen')
 
 
 def test_back_faces_one_sided_two_sided_and_cull():

@@ -29,7 +29,7 @@ shading normal: back = dot(si.n, v) < 0.
 Parameters (colours are linear RGB vectors):
 
   ambient, diffuse, specular, emission   k_a, k_d, k_s, e of the front material
-  alpha        float    the diffuse alpha (the pixel's alpha at a hit)          1
+  alpha        float    the diffuse alpha: the surface's opacity                1
   shininess    float    the specular exponent                                   0
   specular_model string "blinn" | "phong"                                       "blinn"
   two_sided    bool     GL_LIGHT_MODEL_TWO_SIDE                                 false
@@ -38,7 +38,8 @@ Parameters (colours are linear RGB vectors):
 
 Attributes, for the integrator's terms that do not depend on a light direction
 (eval_attribute_3 / eval_attribute_1): "ambient" (k_a), "emission" (e), "alpha" (k_d's alpha),
-each of the material that applies to the face that was hit.
+each of the material that applies to the face that was hit, and "front_alpha", the front
+material's alpha whatever the side (what refshade's shadow rays use for translucent occluders).
 """
 
 import drjit as dr
@@ -139,7 +140,7 @@ class GLMaterial(mi.BSDF):
         return bs, dr.select(active & (bs.pdf > 0), value / bs.pdf, 0.0)
 
     def has_attribute(self, name, active=True):
-        return name in ('ambient', 'emission', 'alpha')
+        return name in ('ambient', 'emission', 'alpha', 'front_alpha')
 
     def eval_attribute_3(self, name, si, active=True):
         if name not in ('ambient', 'emission'):
@@ -147,6 +148,8 @@ class GLMaterial(mi.BSDF):
         return self._param(name, self._is_back(si))
 
     def eval_attribute_1(self, name, si, active=True):
+        if name == 'front_alpha':                 # what a shadow ray crossing the surface sees
+            return mi.Float(self.front['alpha'])
         if name != 'alpha':
             raise ValueError(f'gl_material: no float attribute {name!r}')
         return self._param('alpha', self._is_back(si))
