@@ -698,6 +698,17 @@ def test_back_faces_one_sided_two_sided_and_cull():
         img = render(doc)
         assert_close(img[4, 4, :3], expected, rtol=F32_RTOL * 4, atol=1e-7,
                      what=f'light z {light_z}, {mode}')
+    # Two-sided specular: the back face is lit as if it were a front face with normal -z, so
+    # its Blinn highlight follows the formula with n = -z at every pixel.
+    shiny_back = material(diffuse=(0.2, 0.4, 0.6), specular=(0.9, 0.9, 0.9), shininess=30)
+    lights = [light((0.5, 0.3, -1.5, 1))]
+    doc = scene(cam, lights, [quad(mat=front, back=shiny_back)], back_faces='two_sided')
+    img = render(doc)
+    o, d = pixel_rays(cam)
+    p = o[:, :, 0] + hit_plane(o, d, (0, 0, 0), (0, 0, 1))[:, :, 0, None] * d[:, :, 0]
+    n = np.broadcast_to([0, 0, -1.0], p.shape)
+    expected = gl_colour(doc, p, n, unit(o[:, :, 0] - p), shiny_back)
+    assert_close(img[..., :3], expected, what='two-sided back face, Blinn')
 
 
 # ----------------------------------------------------------------------------------------------

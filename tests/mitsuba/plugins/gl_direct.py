@@ -117,10 +117,6 @@ class GLDirect(mi.SamplingIntegrator):
         # barycentrics, which for the large rectangle standing in for an unbounded plane are
         # quantised to (half-size) * 2^-24 (6 cm at 1e6): t, computed in its local frame, is not.
         si.p = dr.select(hit, ray(si.t), si.p)
-        # Only the normal of the shading frame matters to GL's isotropic terms. Rebuild the
-        # tangents from it: `rectangle` keeps its scaled, non-orthonormal dp/du, dp/dv there and
-        # `ellipsoids` leaves them zero, either of which would distort si.to_local.
-        si.sh_frame = mi.Frame3f(si.sh_frame.n)
         si.wi = si.to_local(dr.normalize(mi.Point3f(self.eye) - si.p))
 
         k_a = bsdf.eval_attribute_3('ambient', si, hit)
