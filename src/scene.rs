@@ -451,9 +451,21 @@ fn light_from(
         cone: SpotCone {
             direction,
             cutoff_deg: cutoff,
-            cos_cutoff: cutoff.to_radians().cos(),
+            cos_cutoff: cos_deg(cutoff),
             exponent,
         },
         colors,
     })
+}
+
+/// cos of an angle in degrees in [0, 90], accurate to an ulp of the result: beyond 45 degrees
+/// it is computed as sin(90 - x), so cos(90) is exactly 0 and the inclusive cutoff test holds
+/// for a direction exactly perpendicular to the axis (hard-cases B3; cos(90 deg in radians)
+/// is 6e-17 in f64).
+pub fn cos_deg(x: f64) -> f64 {
+    if x <= 45.0 {
+        x.to_radians().cos()
+    } else {
+        (90.0 - x).to_radians().sin()
+    }
 }
