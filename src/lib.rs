@@ -5,6 +5,7 @@
 
 pub mod mesh;
 pub mod ray;
+pub mod shapes;
 pub mod transform;
 
 // Geometry (shapes, normals) and intersection (triangle, bvh, analytic, geometry) modules are
