@@ -4,6 +4,7 @@
 //! written as the modules land.)
 
 pub mod mesh;
+pub mod normals;
 pub mod ray;
 pub mod shapes;
 pub mod transform;
