@@ -7,6 +7,7 @@ pub mod mesh;
 pub mod normals;
 pub mod ray;
 pub mod shapes;
+pub mod teapot;
 pub mod transform;
 
 // Geometry (shapes, normals) and intersection (triangle, bvh, analytic, geometry) modules are
