@@ -396,7 +396,11 @@ def build_scene(doc, spp, sampler, seed):
         path = f'objects[{k}]'
         _check_keys(obj, 'object', path)
         shape = _choice(obj, 'shape', path, {'mesh', 'sphere', 'plane', 'disk'})
-        shading = _choice(obj, 'shading', path, {'faceted', 'phong'}, unsupported={
+        modes = {'flat', 'faceted', 'gouraud', 'phong'}
+        # refshade shades analytic shapes per sample with their exact normal in every mode
+        # (src/shading.rs), which is what Mitsuba does; only meshes distinguish the modes.
+        shading = _choice(obj, 'shading', path, {'faceted', 'phong'} if shape == 'mesh' else modes,
+                          unsupported={
             'flat': 'one colour per triangle, lit at its centroid, is not a Mitsuba shading mode',
             'gouraud': 'per-vertex lighting interpolated over the triangle is not a Mitsuba '
                        'shading mode (Mitsuba interpolates normals, i.e. "phong")'})
@@ -425,6 +429,15 @@ def build_scene(doc, spp, sampler, seed):
             raise BridgeError(f'{path}.mesh: only "mesh" objects carry a mesh')
         if shape == 'sphere':
             d = _sphere(m)
+            if d['type'] == 'ellipsoids':
+                # Mitsuba's ellipsoid intersection culls hits from inside (it is made for
+                # volumetric primitives), so nothing may look at its inner side.
+                if np.linalg.norm((np.linalg.inv(m) @ [*eye, 1.0])[:3]) <= 1.0:
+                    raise BridgeError(f'{path}: the eye is inside a non-uniformly scaled sphere; '
+                                      'Mitsuba\'s ellipsoids shape cannot be seen from inside')
+                if bsdf_props['alpha'] < 1 or bsdf_props.get('back_alpha', 1.0) < 1:
+                    raise BridgeError(f'{path}: a translucent non-uniformly scaled sphere; '
+                                      'Mitsuba\'s ellipsoids shape has no exit hit to composite')
             r = np.sqrt((m[:3, :3] ** 2).sum(axis=1))      # half-extents of the ellipsoid's box
             extent_points += [m[:3, 3] - r, m[:3, 3] + r]
         elif shape == 'disk':

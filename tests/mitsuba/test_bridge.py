@@ -755,6 +755,10 @@ def test_cli_rejects_what_mitsuba_cannot_express():
     doc = json.loads(json.dumps(base))
     doc['objects'][0]['texture'] = 'checker.png'
     cases.append((doc, "unknown key(s) ['texture']"))
+    ellipsoid = analytic('sphere', np.diag([5.0, 6.0, 5.0, 1.0]))        # contains the eye
+    cases.append((scene(camera(width=4, height=4), [], [ellipsoid]), 'eye is inside'))
+    glass = analytic('sphere', np.diag([0.5, 1.0, 0.5, 1.0]), mat=material(alpha=0.5))
+    cases.append((scene(camera(width=4, height=4), [], [glass]), 'translucent non-uniformly'))
     doc = json.loads(json.dumps(base))
     doc['lights'] = [light((0, 0, 1, 1), cutoff=30.0)]
     doc['lights'][0]['kind'] = 'point'
@@ -762,6 +766,10 @@ def test_cli_rejects_what_mitsuba_cannot_express():
     for doc, message in cases:
         proc, _ = _run_cli(doc)
         assert proc.returncode == 2 and message in proc.stderr, (message, proc.stderr)
+    # Analytic shapes have no triangles: every shading mode is their exact normal (refshade).
+    sphere = analytic('sphere', np.eye(4), shading='gouraud')
+    proc, _ = _run_cli(scene(camera(width=4, height=4), [], [sphere]))
+    assert proc.returncode == 0, proc.stderr
     proc, _ = _run_cli(base, '--spp', '8', '--sampler', 'stratified_grid')
     assert proc.returncode == 2 and 'square' in proc.stderr
 
