@@ -396,14 +396,16 @@ def build_scene(doc, spp, sampler, seed):
         path = f'objects[{k}]'
         _check_keys(obj, 'object', path)
         shape = _choice(obj, 'shape', path, {'mesh', 'sphere', 'plane', 'disk'})
-        modes = {'flat', 'faceted', 'gouraud', 'phong'}
-        # refshade shades analytic shapes per sample with their exact normal in every mode
-        # (src/shading.rs), which is what Mitsuba does; only meshes distinguish the modes.
-        shading = _choice(obj, 'shading', path, {'faceted', 'phong'} if shape == 'mesh' else modes,
-                          unsupported={
-            'flat': 'one colour per triangle, lit at its centroid, is not a Mitsuba shading mode',
-            'gouraud': 'per-vertex lighting interpolated over the triangle is not a Mitsuba '
-                       'shading mode (Mitsuba interpolates normals, i.e. "phong")'})
+        if shape == 'mesh':
+            shading = _choice(obj, 'shading', path, {'faceted', 'phong'}, unsupported={
+                'flat': 'one colour per triangle, lit at its centroid, is not a Mitsuba shading '
+                        'mode',
+                'gouraud': 'per-vertex lighting interpolated over the triangle is not a Mitsuba '
+                           'shading mode (Mitsuba interpolates normals, i.e. "phong")'})
+        else:
+            # refshade shades analytic shapes per sample with their exact normal in every mode
+            # (src/shading.rs), which is what Mitsuba does; only meshes distinguish the modes.
+            shading = _choice(obj, 'shading', path, {'flat', 'faceted', 'gouraud', 'phong'})
         bsdf_props = {'type': 'gl_material', 'specular_model': specular_model,
                       'two_sided': back_faces == 'two_sided'}
         bsdf_props.update(_material_props(_get(obj, 'material', path), f'{path}.material'))
