@@ -6,6 +6,7 @@
 pub mod mesh;
 pub mod ray;
 pub mod transform;
+pub mod triangle;
 
 // Geometry (shapes, normals) and intersection (triangle, bvh, analytic, geometry) modules are
 // being written; they are declared here as they land.
