@@ -3,6 +3,7 @@
 //! (The crate documentation, with the path from scene file to pixel and the conventions, is
 //! written as the modules land.)
 
+pub mod analytic;
 pub mod bvh;
 pub mod mesh;
 pub mod ray;
