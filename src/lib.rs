@@ -5,6 +5,7 @@
 
 pub mod analytic;
 pub mod bvh;
+pub mod geometry;
 pub mod mesh;
 pub mod ray;
 pub mod transform;
