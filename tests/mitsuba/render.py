@@ -407,7 +407,7 @@ def build_scene(doc, spp, sampler, seed):
             # (src/shading.rs), which is what Mitsuba does; only meshes distinguish the modes.
             shading = _choice(obj, 'shading', path, {'flat', 'faceted', 'gouraud', 'phong'})
         bsdf_props = {'type': 'gl_material', 'specular_model': specular_model,
-                      'two_sided': back_faces == 'two_sided'}
+                      'two_sided': back_faces == 'two_sided', 'eye': eye.tolist()}
         bsdf_props.update(_material_props(_get(obj, 'material', path), f'{path}.material'))
         back = obj.get('back_material')
         if back is not None and back_faces == 'two_sided':
@@ -508,7 +508,7 @@ def build_scene(doc, spp, sampler, seed):
     })
     scene = {
         'type': 'scene',
-        'integrator': {'type': 'gl_direct', 'eye': mi.ScalarVector3d(eye.tolist()),
+        'integrator': {'type': 'gl_direct',
                        'global_ambient': mi.ScalarVector3d(global_ambient),
                        'background': mi.ScalarVector3d(background[:3]),
                        'background_alpha': background[3], 'shadows': shadows,

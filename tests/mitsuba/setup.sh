@@ -11,7 +11,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 py="${PYTHON:-python3}"
-log() { if [[ "${1:-}" != "" ]]; then echo "setup.sh: $*" >&2; fi; }
+log() { echo "setup.sh: $*" >&2; }
 
 if ! dpkg-query -W -f='${Status}' libllvm19 2>/dev/null | grep -q "install ok installed"; then
     log "installing libllvm19 from Debian"

@@ -662,6 +662,35 @@ def test_shadow_rays_keep_only_the_ambient_term():
                      what=f'shadows = {shadows}')
 
 
+def test_facing_follows_the_ray_not_the_view_vector():
+    # Orthographic: the plane x + 0.1 z = 1.5 (normal (1, 0, 0.1)) is met on its front by the
+    # rays (-d = +z, origins x > 1 in the image plane z = 5), though the eye (0, 0, 5) lies
+    # behind it. refshade decides the side by
+    # the ray, so two-sided lighting must use the front material with n, while v still points
+    # to the eye.
+    cam = camera(eye=(0, 0, 5), width=16, height=8, ortho_height=4.0)
+    n = np.array([1, 0, 0.1]) / np.linalg.norm([1, 0, 0.1])
+    corners = [(1.5 - 0.1 * z, y, z) for z, y in ((4.9, -3), (-30, -3), (-30, 3), (4.9, 3))]
+    front = material(ambient=(0.1, 0.1, 0.1), diffuse=(0.7, 0.6, 0.5), specular=(0.5, 0.5, 0.5),
+                     shininess=10)
+    back = material(diffuse=(0, 0, 1))
+    obj = mesh_object(corners, [(0, 1, 2), (0, 2, 3)], mat=front, back=back)
+    assert np.allclose(obj['mesh']['normals'][0], n), 'the winding gives the normal n'
+    doc = scene(cam, [light((6, 1, 4, 1))], [obj], back_faces='two_sided',
+                global_ambient=(0.2, 0.2, 0.2))
+    img = render(doc)
+    o, d = pixel_rays(cam)
+    o, d = o[:, :, 0], d[:, :, 0]
+    t = hit_plane(o[..., None, :], d[..., None, :], (1.5, 0, 0), n)[..., 0]
+    p = o + np.where(np.isfinite(t), t, 0)[..., None] * d
+    hit = np.isfinite(t) & (p[..., 0] > 1.1) & (np.abs(p[..., 1]) < 2.9)
+    assert hit.sum() > 20
+    assert np.all(np.einsum('...k,k', np.array([0, 0, 5.0]) - p[hit], n) < 0), 'eye behind'
+    v = unit(np.array([0, 0, 5.0]) - p)
+    expected = gl_colour(doc, p, np.broadcast_to(n, p.shape), v, front)
+    assert_close(img[hit][:, :3], expected[hit], what='front material, n, v to the eye')
+
+
 def test_translucent_occluder_lets_one_minus_alpha_through():
     # A quad with alpha 0.25 between a directional light and the floor: the floor's diffuse
     # term is scaled by 1 - 0.25 in its shadow; its ambient term is not.

@@ -2,7 +2,7 @@
 
 Source: OpenGL 2.1 specification, section 2.14.1 ("Lighting"), as restated in
 tests/bridge/README.md; compositing and shadows as refshade's src/integrator.rs defines them.
-At a surface point p, with v = normalize(eye - p):
+At a surface point p, with v = normalize(eye - p) (gl_material's parameter eye):
 
   c = e + a_global k_a
     + sum_i att_i spot_i (k_a I_a,i + V_i (k_d I_d,i max(n.l_i, 0) + f_i k_s I_s,i S_i))
@@ -23,7 +23,6 @@ with opaque materials it is the hit's c (alpha 1) or b_a b_rgb (alpha b_a) on a 
 
 Parameters:
 
-  eye             point   the camera position (v is computed from it, as in the README)
   global_ambient  vector  a_global (GL_LIGHT_MODEL_AMBIENT)                (0.2, 0.2, 0.2)
   background      vector  b_rgb                                             (0, 0, 0)
   background_alpha float  b_a                                               0
@@ -54,7 +53,6 @@ def _vec(props, name, default):
 class GLDirect(mi.SamplingIntegrator):
     def __init__(self, props):
         mi.SamplingIntegrator.__init__(self, props)
-        self.eye = _vec(props, 'eye', (0.0, 0.0, 0.0))
         self.global_ambient = _vec(props, 'global_ambient', (0.2, 0.2, 0.2))
         self.background = _vec(props, 'background', (0.0, 0.0, 0.0))
         self.background_alpha = float(props.get('background_alpha', 0.0))
@@ -117,7 +115,6 @@ class GLDirect(mi.SamplingIntegrator):
         # barycentrics, which for the large rectangle standing in for an unbounded plane are
         # quantised to (half-size) * 2^-24 (6 cm at 1e6): t, computed in its local frame, is not.
         si.p = dr.select(hit, ray(si.t), si.p)
-        si.wi = si.to_local(dr.normalize(mi.Point3f(self.eye) - si.p))
 
         k_a = bsdf.eval_attribute_3('ambient', si, hit)
         colour = bsdf.eval_attribute_3('emission', si, hit) + mi.Color3f(self.global_ambient) * k_a

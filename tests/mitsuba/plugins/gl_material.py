@@ -3,13 +3,15 @@
 Source: OpenGL 2.1 specification, section 2.14.1 ("Lighting"), the diffuse and specular terms;
 tests/bridge/README.md restates them and fixes the specular models:
 
-  eval(wi = v, wo = l) = k_d max(n.l, 0)  +  f k_s S          f = 1 if n.l > 0, else 0
+  eval(wo = l) = k_d max(n.l, 0)  +  f k_s S          f = 1 if n.l > 0, else 0
       blinn:  S = max(n.h, 0)^shininess,  h = normalize(l + v)
       phong:  S = max(r.v, 0)^shininess,  r = 2 (n.l) n - l
       with x^0 = 1 (also 0^0).
 
 n is the shading normal, (0, 0, 1) in Mitsuba's local shading frame: the interpolated vertex
 normal of a mesh, the face normal with `face_normals`, the analytic normal of a sphere/disk.
+v = normalize(eye - p), GL's local viewer, for either projection; si.wi keeps Mitsuba's meaning
+(back along the ray), which differs from v for an orthographic camera.
 
 Radiometric convention. Mitsuba's eval returns f_r * cos(theta_o): its `diffuse` BSDF gives
 (k_d / pi) max(n.l, 0), so under a point light of intensity pi I it yields GL's k_d I cos / d^2.
@@ -23,11 +25,12 @@ Sidedness. Mitsuba's built-in BSDFs are one-sided (black when wi or wo is below 
 GL's are not, and neither is this one: with two-sided lighting off (two_sided = false, GL's
 default) a back face is lit with the front material and the unflipped normal. With two_sided =
 true (GL_LIGHT_MODEL_TWO_SIDE) a back face uses the back material and the negated normal.
-"Back face" is decided as GL does, by the winding (Mitsuba's geometric normal si.n), not by the
-shading normal: back = dot(si.n, v) < 0.
+"Back face" is decided as refshade does, by the winding (Mitsuba's geometric normal si.n, not
+the shading normal) and the ray: back = dot(si.n, si.wi) < 0.
 
 Parameters (colours are linear RGB vectors):
 
+  eye          point    the camera position, for v                              (0, 0, 0)
   ambient, diffuse, specular, emission   k_a, k_d, k_s, e of the front material
   alpha        float    the diffuse alpha: the surface's opacity                1
   shininess    float    the specular exponent                                   0
@@ -76,6 +79,7 @@ class GLMaterial(mi.BSDF):
             for key, value in front.items()
         }
         self.front, self.back = front, back
+        self.eye = [float(x) for x in (props.get('eye') if 'eye' in props else (0.0, 0.0, 0.0))]
         self.two_sided = bool(props.get('two_sided', False))
         self.specular_model = str(props.get('specular_model', 'blinn'))
         if self.specular_model not in ('blinn', 'phong'):
@@ -86,7 +90,7 @@ class GLMaterial(mi.BSDF):
         self.m_flags = self.m_components[0] | self.m_components[1]
 
     def _is_back(self, si):
-        """GL's facing test: the viewer is behind the winding's (geometric) normal."""
+        """The facing test: the ray arrives on the side opposite the winding's normal."""
         if not self.two_sided:
             return mi.Bool(False)
         return dr.dot(si.n, si.to_world(si.wi)) < 0
@@ -99,9 +103,10 @@ class GLMaterial(mi.BSDF):
 
     def eval(self, ctx, si, wo, active=True):
         back = self._is_back(si)
+        v = si.to_local(dr.normalize(mi.Point3f(self.eye) - si.p))
         # A back face with two-sided lighting uses the negated normal: mirroring v and l through
         # the tangent plane negates their z (n.v, n.l) and keeps l.v, which is the same thing.
-        v = mi.Vector3f(si.wi.x, si.wi.y, dr.select(back, -si.wi.z, si.wi.z))
+        v = mi.Vector3f(v.x, v.y, dr.select(back, -v.z, v.z))
         l = mi.Vector3f(wo.x, wo.y, dr.select(back, -wo.z, wo.z))
         n_dot_l = l.z
         value = mi.Color3f(0.0)
