@@ -691,6 +691,26 @@ def test_facing_follows_the_ray_not_the_view_vector():
     assert_close(img[hit][:, :3], expected[hit], what='front material, n, v to the eye')
 
 
+def test_what_is_seen_through_a_translucent_surface_stays_on_the_ray():
+    # An oblique translucent sheet over a floor lit by a close point light: each pixel is
+    # 0.5 e + 0.5 c_floor(p) with p where the pixel's own ray meets the floor. (Mitsuba's
+    # spawn_ray would continue from a point moved ~2e-4 along the sheet's normal.)
+    cam = _top_down(17)
+    e = np.array([0.1, 0.2, 0.3])
+    sheet = mesh_object([(-3, -3, 0.5), (3, -3, 2.0), (3, 3, 2.0), (-3, 3, 0.5)],
+                        [(0, 1, 2), (0, 2, 3)], name='sheet',
+                        mat=material(diffuse=(0, 0, 0), emission=e, alpha=0.5))
+    floor_mat = material(diffuse=(0.9, 0.8, 0.7), specular=(0.5, 0.5, 0.5), shininess=20)
+    doc = scene(cam, [light((0.3, 0.2, 0.4, 1), attenuation=(0, 0, 1))],
+                [sheet, quad(mat=floor_mat, name='floor')])
+    img = render(doc)
+    o, d = pixel_rays(cam)
+    p = o[:, :, 0] + hit_plane(o, d, (0, 0, 0), (0, 0, 1))[:, :, 0, None] * d[:, :, 0]
+    c_floor = gl_colour(doc, p, np.broadcast_to([0, 0, 1.0], p.shape),
+                        unit(np.array(cam['eye']) - p), floor_mat)
+    assert_close(img[..., :3], 0.5 * e + 0.5 * c_floor, what='floor through the sheet')
+
+
 def test_translucent_occluder_lets_one_minus_alpha_through():
     # A quad with alpha 0.25 between a directional light and the floor: the floor's diffuse
     # term is scaled by 1 - 0.25 in its shadow; its ambient term is not.

@@ -50,6 +50,17 @@ def _vec(props, name, default):
     return [float(x) for x in (props.get(name) if name in props else default)]
 
 
+def _past(ray, si):
+    """The ray continued just past the surface si on the same line, as refshade continues a
+    camera ray through a translucent or culled surface. (Mitsuba's spawn_ray moves the origin
+    along the normal instead, by (1 + max|p|) 8.9e-5: a sideways shift that would misplace
+    everything seen through the surface.) The step along the ray is that offset divided by
+    |cos| (at least 1e-2), so it leaves the surface by the same distance."""
+    cos = dr.maximum(dr.abs(dr.dot(si.n, ray.d)), 1e-2)
+    dt = mi.math.RayEpsilon * (1.0 + dr.max(dr.abs(si.p))) / cos
+    return mi.Ray3f(ray(si.t + dt), ray.d)
+
+
 class GLDirect(mi.SamplingIntegrator):
     def __init__(self, props):
         mi.SamplingIntegrator.__init__(self, props)
@@ -79,7 +90,7 @@ class GLDirect(mi.SamplingIntegrator):
             return si.is_valid() & (dr.dot(si.n, ray.d) > 0)
 
         def step(ray, si):
-            ray = si.spawn_ray(ray.d)
+            ray = _past(ray, si)
             return ray, scene.ray_intersect(ray, is_back(ray, si))
 
         return dr.while_loop((ray, si), is_back, step)
@@ -159,7 +170,7 @@ class GLDirect(mi.SamplingIntegrator):
                 transmittance = dr.select(hit, transmittance * (1.0 - a), transmittance)
                 depth = dr.select(hit, depth + 1, depth)
                 active = hit & (transmittance > 0) & (depth < self.max_depth)
-                return si.spawn_ray(ray.d), colour, transmittance, depth, hit_any | hit, active
+                return _past(ray, si), colour, transmittance, depth, hit_any | hit, active
 
             state = (mi.Ray3f(ray), mi.Color3f(0.0), mi.Float(1.0), mi.UInt32(0), mi.Bool(False),
                      mi.Bool(active))
