@@ -48,6 +48,8 @@ pub const MAX_IMAGE_SIDE: u32 = 1 << 15;
 const PARALLEL_SINE: f64 = 1e-9;
 
 impl Camera {
+    // The arguments are gluLookAt's and gluPerspective's, in their order.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         projection: Projection,
         eye: DVec3,
@@ -68,14 +70,17 @@ impl Camera {
         let w = (-view).normalize();
         let side = up.normalize().cross(w);
         if side.length() < PARALLEL_SINE {
-            return Err(("up", "must not be parallel to the view direction target - eye".into()));
+            return Err((
+                "up",
+                "must not be parallel to the view direction target - eye".into(),
+            ));
         }
         let u = side.normalize();
         let v = w.cross(u);
         if !(fov_y_deg > 0.0 && fov_y_deg < 180.0) {
             return Err(("fov_y_deg", format!("{fov_y_deg}: must be in (0, 180)")));
         }
-        if !(view_height > 0.0) {
+        if view_height.is_nan() || view_height <= 0.0 {
             return Err(("view_height", format!("{view_height}: must be > 0")));
         }
         for (key, n) in [("width", width), ("height", height)] {

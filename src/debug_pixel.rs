@@ -11,7 +11,11 @@ use std::fmt::Write;
 pub fn describe(scene: &Scene, x: u32, y: u32) -> String {
     let mut o = String::new();
     let ray = scene.camera.ray(x as f64 + 0.5, y as f64 + 0.5);
-    let _ = writeln!(o, "pixel ({x}, {y}): centre ray origin {:?} dir {:?}", ray.origin, ray.dir);
+    let _ = writeln!(
+        o,
+        "pixel ({x}, {y}): centre ray origin {:?} dir {:?}",
+        ray.origin, ray.dir
+    );
     let Some(s) = first_surface(scene, &ray) else {
         let _ = writeln!(o, "  no hit: background {:?}", scene.settings.background);
         return o;
@@ -26,10 +30,19 @@ pub fn describe(scene: &Scene, x: u32, y: u32) -> String {
         obj.shape,
         obj.shading,
         s.prim,
-        if s.corners.is_some() { s.face.to_string() } else { "-".into() },
+        if s.corners.is_some() {
+            s.face.to_string()
+        } else {
+            "-".into()
+        },
         s.t
     );
-    let _ = writeln!(o, "  barycentrics {:?}  {} face", s.bary, if s.front { "front" } else { "back" });
+    let _ = writeln!(
+        o,
+        "  barycentrics {:?}  {} face",
+        s.bary,
+        if s.front { "front" } else { "back" }
+    );
     let _ = writeln!(o, "  p  {:?}", s.p);
     let _ = writeln!(o, "  Ng {:?}", s.ng);
     let _ = writeln!(o, "  Ns {:?}", s.ns);
@@ -57,6 +70,9 @@ pub fn describe(scene: &Scene, x: u32, y: u32) -> String {
         );
     }
     let frag = shading::fragment(scene, &s, &|_| 1.0);
-    let _ = writeln!(o, "  fragment colour (unshadowed, before output clamp) {frag:?}");
+    let _ = writeln!(
+        o,
+        "  fragment colour (unshadowed, before output clamp) {frag:?}"
+    );
     o
 }

@@ -42,9 +42,7 @@ pub fn resolved_json(scene: &Scene) -> Value {
         .map(|l| {
             let c = l.colors();
             let (att, dir, cutoff, exponent) = match l {
-                Light::Point { attenuation, .. } => {
-                    (*attenuation, [0.0, 0.0, -1.0], 180.0, 0.0)
-                }
+                Light::Point { attenuation, .. } => (*attenuation, [0.0, 0.0, -1.0], 180.0, 0.0),
                 Light::Spot {
                     attenuation, cone, ..
                 } => (
@@ -53,9 +51,12 @@ pub fn resolved_json(scene: &Scene) -> Value {
                     cone.cutoff_deg,
                     cone.exponent,
                 ),
-                Light::Directional { .. } => {
-                    (crate::light::Attenuation::NONE, [0.0, 0.0, -1.0], 180.0, 0.0)
-                }
+                Light::Directional { .. } => (
+                    crate::light::Attenuation::NONE,
+                    [0.0, 0.0, -1.0],
+                    180.0,
+                    0.0,
+                ),
             };
             json!({
                 "kind": l.kind_name(),

@@ -108,6 +108,8 @@ pub fn light_terms(
 
 /// The lit colour (RGB and the diffuse alpha). `visibility(i)` scales light i's diffuse and
 /// specular terms (1 without shadows).
+// The arguments are the equation's inputs, named as in the formula above.
+#[allow(clippy::too_many_arguments)]
 pub fn shade(
     lights: &[Light],
     global_ambient: DVec4,

@@ -9,7 +9,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "refshade", version, about = "A reference renderer for the classic OpenGL shading pipeline")]
+#[command(
+    name = "refshade",
+    version,
+    about = "A reference renderer for the classic OpenGL shading pipeline"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -86,7 +90,10 @@ fn main() -> ExitCode {
 
 fn run_render(a: RenderArgs) -> Result<()> {
     let out = a.output.clone().unwrap_or_else(|| {
-        let stem = a.scene.file_stem().map(|s| s.to_string_lossy().into_owned());
+        let stem = a
+            .scene
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("{}.png", stem.unwrap_or_else(|| "render".into())))
     });
     // Check the output name before the (possibly long) render.
@@ -114,7 +121,12 @@ fn run_render(a: RenderArgs) -> Result<()> {
     };
     output::write(&image, &out, enc)?;
     if !a.quiet {
-        eprintln!("refshade: {} -> {}: {}", a.scene.display(), out.display(), stats.summary());
+        eprintln!(
+            "refshade: {} -> {}: {}",
+            a.scene.display(),
+            out.display(),
+            stats.summary()
+        );
     }
     Ok(())
 }
@@ -126,7 +138,11 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, k)| *k)
-            .ok_or_else(|| Error::usage(format!("--sampler {name}: not one of center, grid, jittered, random")))?;
+            .ok_or_else(|| {
+                Error::usage(format!(
+                    "--sampler {name}: not one of center, grid, jittered, random"
+                ))
+            })?;
     }
     if let Some(spp) = a.spp {
         s.spp = spp;

@@ -56,7 +56,9 @@ impl Mesh {
         };
         for (i, p) in self.positions.iter().enumerate() {
             if !p.is_finite() {
-                return Err(format!("vertex {i} = {p}: coordinates must be finite numbers"));
+                return Err(format!(
+                    "vertex {i} = {p}: coordinates must be finite numbers"
+                ));
             }
         }
         check_indices("position", &self.indices, self.positions.len())?;

@@ -31,7 +31,6 @@ pub fn load(path: &Path) -> Result<Vec<ObjPart>> {
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, materials) = tobj::load_obj(path, &options)
         .map_err(|e| Error::input(path, format!("cannot load the OBJ file: {e}")))?;
@@ -59,7 +58,10 @@ pub fn load(path: &Path) -> Result<Vec<ObjPart>> {
         let (material, unused_maps) = match m.material_id {
             Some(id) => {
                 let mtl = materials.get(id).ok_or_else(|| {
-                    Error::input(path, format!("group \"{}\": material {id} missing", model.name))
+                    Error::input(
+                        path,
+                        format!("group \"{}\": material {id} missing", model.name),
+                    )
                 })?;
                 convert_material(mtl, dir, path)?
             }
@@ -79,7 +81,9 @@ pub fn load(path: &Path) -> Result<Vec<ObjPart>> {
 }
 
 fn vec3s(v: &[f32]) -> Vec<Vec3> {
-    v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+    v.chunks_exact(3)
+        .map(|c| Vec3::new(c[0], c[1], c[2]))
+        .collect()
 }
 
 fn triples(v: &[u32]) -> Vec<[u32; 3]> {
@@ -95,7 +99,10 @@ fn convert_material(
     let bad = |key: &str, v: String| {
         Error::input(
             obj,
-            format!("material \"{}\": {key} {v}: must be finite and >= 0", m.name),
+            format!(
+                "material \"{}\": {key} {v}: must be finite and >= 0",
+                m.name
+            ),
         )
     };
     let rgb = |key: &str, c: Option<[f32; 3]>, default: DVec4, alpha: f64| {
@@ -131,7 +138,11 @@ fn convert_material(
             if !p.is_file() {
                 return Err(Error::input(
                     obj,
-                    format!("material \"{}\": {key} {}: no such file", m.name, p.display()),
+                    format!(
+                        "material \"{}\": {key} {}: no such file",
+                        m.name,
+                        p.display()
+                    ),
                 ));
             }
             maps.push(p);

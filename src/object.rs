@@ -90,7 +90,12 @@ pub fn load_object(
     let Some(shape_name) = f.shape.as_deref() else {
         return Err(ctx.err(&key("shape"), "is required"));
     };
-    let shape = ctx.choice(&key("shape"), Some(shape_name), &ShapeKind::NAMES, ShapeKind::Mesh)?;
+    let shape = ctx.choice(
+        &key("shape"),
+        Some(shape_name),
+        &ShapeKind::NAMES,
+        ShapeKind::Mesh,
+    )?;
     let shading = match f.shading.as_deref() {
         None => None,
         s => Some(ctx.choice(&key("shading"), s, &ShadingMode::NAMES, ShadingMode::Phong)?),
@@ -120,7 +125,10 @@ pub fn load_object(
         return Err(ctx.err(&key("tessellation"), "only tessellated shapes take a level"));
     }
     if n > MAX_TESSELLATION {
-        return Err(ctx.err(&key("tessellation"), format!("{n}: at most {MAX_TESSELLATION}")));
+        return Err(ctx.err(
+            &key("tessellation"),
+            format!("{n}: at most {MAX_TESSELLATION}"),
+        ));
     }
     if f.capped.is_some() && shape != ShapeKind::Cylinder {
         return Err(ctx.err(&key("capped"), "only a cylinder can be capped"));
@@ -190,7 +198,10 @@ fn transform_of(f: &ObjectFile, i: usize, ctx: Ctx) -> Result<Transform> {
     let axis = ctx.finite3(&key("rotate"), [ax, ay, az])?;
     let angle = ctx.finite(&format!("{}[3]", key("rotate")), angle)?;
     if axis.length() == 0.0 {
-        return Err(ctx.err(&key("rotate"), "the axis [x, y, z] must not be the zero vector"));
+        return Err(ctx.err(
+            &key("rotate"),
+            "the axis [x, y, z] must not be the zero vector",
+        ));
     }
     let translate = ctx.finite3(&key("translate"), f.translate.unwrap_or([0.0; 3]))?;
     Ok(Transform::from_srt(scale, axis, angle, translate))

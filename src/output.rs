@@ -86,16 +86,25 @@ pub fn write(image: &Image, path: &Path, enc: Encoding8) -> Result<()> {
     };
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
-        return Err(Error::runtime(Some(path), format!("cannot write the image: {e}")));
+        return Err(Error::runtime(
+            Some(path),
+            format!("cannot write the image: {e}"),
+        ));
     }
     std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        Error::runtime(Some(path), format!("cannot move the finished image into place: {e}"))
+        Error::runtime(
+            Some(path),
+            format!("cannot move the finished image into place: {e}"),
+        )
     })
 }
 
 fn temp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
 }
 
@@ -146,7 +155,13 @@ fn write_exr(image: &Image, path: &Path) -> std::result::Result<(), String> {
 pub fn read_exr_rgba(path: &Path) -> Result<Image> {
     let img = exr::prelude::read_first_rgba_layer_from_file(
         path,
-        |res, _| (res.width(), res.height(), vec![[0f32; 4]; res.width() * res.height()]),
+        |res, _| {
+            (
+                res.width(),
+                res.height(),
+                vec![[0f32; 4]; res.width() * res.height()],
+            )
+        },
         |(w, _, px), pos, (r, g, b, a): (f32, f32, f32, f32)| {
             px[pos.y() * *w + pos.x()] = [r, g, b, a];
         },

@@ -44,7 +44,10 @@ pub struct HitKey {
 
 impl HitKey {
     /// The key before every hit with `t > 0`: a hit at exactly `t = 0` is not accepted.
-    pub const START: HitKey = HitKey { t: 0.0, prim: NO_PRIM };
+    pub const START: HitKey = HitKey {
+        t: 0.0,
+        prim: NO_PRIM,
+    };
 
     /// True when `(t, prim)` comes strictly after `self`.
     #[inline]

@@ -203,7 +203,12 @@ fn layers(scene: &Scene) -> Vec<LayerData> {
         Channel::F32(surfs.iter().map(|s| s.as_ref().map_or(miss, g)).collect())
     };
     let u = |g: &dyn Fn(&crate::surface::Surface) -> u32| {
-        Channel::U32(surfs.iter().map(|s| s.as_ref().map_or(u32::MAX, g)).collect())
+        Channel::U32(
+            surfs
+                .iter()
+                .map(|s| s.as_ref().map_or(u32::MAX, g))
+                .collect(),
+        )
     };
     scene
         .settings
@@ -243,7 +248,16 @@ fn layers(scene: &Scene) -> Vec<LayerData> {
             },
             Layer::TriangleId => LayerData {
                 name: "triangle_id",
-                channels: vec![("id", u(&|s| if s.corners.is_some() { s.face } else { u32::MAX }))],
+                channels: vec![(
+                    "id",
+                    u(&|s| {
+                        if s.corners.is_some() {
+                            s.face
+                        } else {
+                            u32::MAX
+                        }
+                    }),
+                )],
             },
         })
         .collect()

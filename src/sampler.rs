@@ -75,9 +75,8 @@ pub fn grid_side(spp: u32) -> Option<u32> {
 
 /// Two uniform numbers in [0, 1) for (pixel, sample, seed): a stateless hash, never 1.0.
 pub fn uniform2(px: u32, py: u32, index: u32, seed: u64) -> (f64, f64) {
-    let h = hash64(
-        seed ^ (px as u64) << 32 ^ (py as u64) << 12 ^ index as u64 ^ 0x9E37_79B9_7F4A_7C15,
-    );
+    let h =
+        hash64(seed ^ (px as u64) << 32 ^ (py as u64) << 12 ^ index as u64 ^ 0x9E37_79B9_7F4A_7C15);
     let h = hash64(h ^ (py as u64).rotate_left(47) ^ (index as u64).rotate_left(23));
     (to_unit(h >> 32), to_unit(h & 0xFFFF_FFFF))
 }
@@ -102,8 +101,13 @@ mod tests {
 
     #[test]
     fn grid_points_are_cell_centres() {
-        let pts: Vec<_> = (0..4).map(|i| SamplerKind::Grid.offset(3, 4, i, 4, 9)).collect();
-        assert_eq!(pts, vec![(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)]);
+        let pts: Vec<_> = (0..4)
+            .map(|i| SamplerKind::Grid.offset(3, 4, i, 4, 9))
+            .collect();
+        assert_eq!(
+            pts,
+            vec![(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)]
+        );
     }
 
     #[test]

@@ -6,9 +6,9 @@
 //! those.
 
 use crate::analytic::AnalyticShape;
+use crate::bvh::BuildQuality;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
-use crate::bvh::BuildQuality;
 use crate::geometry::Geometry;
 use crate::light::{Attenuation, Light, LightColors, SpotCone};
 use crate::lighting::SpecularModel;
@@ -240,7 +240,10 @@ fn resolve(file: SceneFile, path: &Path) -> Result<Scene> {
             let mesh = object::to_world(&part.mesh, &src.transform, path, &what)?;
             let first_prim = triangles.len() as u32;
             triangles.extend(object::triangles(&mesh));
-            triangle_object.extend(std::iter::repeat_n(objects.len() as u32, mesh.triangle_count()));
+            triangle_object.extend(std::iter::repeat_n(
+                objects.len() as u32,
+                mesh.triangle_count(),
+            ));
             objects.push(Object {
                 name: if several {
                     format!("{name}/{}", part.name)
@@ -287,10 +290,7 @@ fn resolve(file: SceneFile, path: &Path) -> Result<Scene> {
     })
 }
 
-fn settings_from(
-    r: &RenderFile,
-    ctx: Ctx,
-) -> Result<(Settings, NormalWeighting, Option<f64>)> {
+fn settings_from(r: &RenderFile, ctx: Ctx) -> Result<(Settings, NormalWeighting, Option<f64>)> {
     let sampler_default = if r.spp.unwrap_or(1) == 1 {
         SamplerKind::Center
     } else {
@@ -303,7 +303,9 @@ fn settings_from(
         sampler_default,
     )?;
     let spp = r.spp.unwrap_or(1);
-    sampler.check_spp(spp).map_err(|e| ctx.err("render.spp", e))?;
+    sampler
+        .check_spp(spp)
+        .map_err(|e| ctx.err("render.spp", e))?;
     ctx.choice("render.filter", r.filter.as_deref(), &[("box", ())], ())?;
     let layers = r
         .layers
@@ -311,7 +313,12 @@ fn settings_from(
         .flatten()
         .enumerate()
         .map(|(i, name)| {
-            ctx.choice(&format!("render.layers[{i}]"), Some(name), &Layer::NAMES, Layer::Depth)
+            ctx.choice(
+                &format!("render.layers[{i}]"),
+                Some(name),
+                &Layer::NAMES,
+                Layer::Depth,
+            )
         })
         .collect::<Result<Vec<_>>>()?;
     let settings = Settings {
@@ -326,11 +333,19 @@ fn settings_from(
         specular: ctx.choice(
             "render.specular",
             r.specular.as_deref(),
-            &[("blinn", SpecularModel::Blinn), ("phong", SpecularModel::Phong)],
+            &[
+                ("blinn", SpecularModel::Blinn),
+                ("phong", SpecularModel::Phong),
+            ],
             SpecularModel::Blinn,
         )?,
         shadows: r.shadows.unwrap_or(false),
-        clamp: ctx.choice("render.clamp", r.clamp.as_deref(), &ClampMode::NAMES, ClampMode::Output)?,
+        clamp: ctx.choice(
+            "render.clamp",
+            r.clamp.as_deref(),
+            &ClampMode::NAMES,
+            ClampMode::Output,
+        )?,
         back_faces: ctx.choice(
             "render.back_faces",
             r.back_faces.as_deref(),
@@ -379,7 +394,10 @@ fn light_from(
         "camera" => Transform::from_matrix(camera.world_from_camera()),
         s => match s.strip_prefix("object:") {
             Some(name) => *objects.get(name).ok_or_else(|| {
-                ctx.err(&key("space"), format!("\"{s}\": no object is named \"{name}\""))
+                ctx.err(
+                    &key("space"),
+                    format!("\"{s}\": no object is named \"{name}\""),
+                )
             })?,
             None => {
                 return Err(ctx.err(
@@ -394,7 +412,11 @@ fn light_from(
         ctx.finite(&format!("{}[{c}]", key("position")), *x)?;
     }
     let colors = LightColors {
-        ambient: ctx.color(&key("ambient"), l.ambient.as_ref(), DVec4::new(0.0, 0.0, 0.0, 1.0))?,
+        ambient: ctx.color(
+            &key("ambient"),
+            l.ambient.as_ref(),
+            DVec4::new(0.0, 0.0, 0.0, 1.0),
+        )?,
         diffuse: ctx.color(&key("diffuse"), l.diffuse.as_ref(), DVec4::ONE)?,
         specular: ctx.color(&key("specular"), l.specular.as_ref(), DVec4::ONE)?,
     };
@@ -402,11 +424,17 @@ fn light_from(
     for (k, x) in [a, b, c].into_iter().enumerate() {
         ctx.finite(&format!("{}[{k}]", key("attenuation")), x)?;
         if x < 0.0 {
-            return Err(ctx.err(&format!("{}[{k}]", key("attenuation")), format!("{x}: must be >= 0")));
+            return Err(ctx.err(
+                &format!("{}[{k}]", key("attenuation")),
+                format!("{x}: must be >= 0"),
+            ));
         }
     }
     if a == 0.0 && b == 0.0 && c == 0.0 {
-        return Err(ctx.err(&key("attenuation"), "[0, 0, 0]: the coefficients must not all be 0"));
+        return Err(ctx.err(
+            &key("attenuation"),
+            "[0, 0, 0]: the coefficients must not all be 0",
+        ));
     }
     let attenuation = Attenuation { a, b, c };
     let cutoff = ctx.finite(&key("spot_cutoff_deg"), l.spot_cutoff_deg.unwrap_or(180.0))?;
@@ -416,7 +444,12 @@ fn light_from(
             format!("{cutoff}: must be in [0, 90] or exactly 180"),
         ));
     }
-    let exponent = ctx.in_range(&key("spot_exponent"), l.spot_exponent.unwrap_or(0.0), 0.0, 1e4)?;
+    let exponent = ctx.in_range(
+        &key("spot_exponent"),
+        l.spot_exponent.unwrap_or(0.0),
+        0.0,
+        1e4,
+    )?;
     let w = pos[3];
     if w == 0.0 {
         if cutoff != 180.0 {
@@ -427,7 +460,10 @@ fn light_from(
         }
         let to_light = frame.vector(DVec3::new(pos[0], pos[1], pos[2]));
         let to_light = to_light.try_normalize().ok_or_else(|| {
-            ctx.err(&key("position"), "a directional light needs a non-zero direction")
+            ctx.err(
+                &key("position"),
+                "a directional light needs a non-zero direction",
+            )
         })?;
         return Ok(Light::Directional { to_light, colors });
     }
@@ -440,7 +476,10 @@ fn light_from(
             colors,
         });
     }
-    let dir = ctx.finite3(&key("spot_direction"), l.spot_direction.unwrap_or([0.0, 0.0, -1.0]))?;
+    let dir = ctx.finite3(
+        &key("spot_direction"),
+        l.spot_direction.unwrap_or([0.0, 0.0, -1.0]),
+    )?;
     let direction = frame
         .vector(dir)
         .try_normalize()

@@ -58,7 +58,10 @@ impl Ctx<'_> {
             _ => {
                 return Err(self.err(
                     key,
-                    format!("has {} numbers: a colour is [r, g, b] or [r, g, b, a]", v.len()),
+                    format!(
+                        "has {} numbers: a colour is [r, g, b] or [r, g, b, a]",
+                        v.len()
+                    ),
                 ));
             }
         };
@@ -69,7 +72,10 @@ impl Ctx<'_> {
             }
         }
         if c.w > 1.0 {
-            return Err(self.err(&format!("{key}[3]"), format!("{}: alpha must be in [0, 1]", c.w)));
+            return Err(self.err(
+                &format!("{key}[3]"),
+                format!("{}: alpha must be in [0, 1]", c.w),
+            ));
         }
         Ok(c)
     }

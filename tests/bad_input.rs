@@ -34,9 +34,17 @@ fn fails(scene: &str, files: &[(&str, &str)]) -> String {
             .arg(&out)
             .output()
             .unwrap();
-        assert_eq!(o.status.code(), Some(2), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "stderr: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         let err = String::from_utf8_lossy(&o.stderr).into_owned();
-        assert!(err.contains("scene.toml") || err.contains(".obj"), "names no file: {err}");
+        assert!(
+            err.contains("scene.toml") || err.contains(".obj"),
+            "names no file: {err}"
+        );
         assert!(!dir.join("new.exr").exists(), "an output file was created");
         assert_eq!(std::fs::read(&existing).unwrap(), b"previous result");
         let leftovers: Vec<_> = std::fs::read_dir(&dir)
@@ -84,9 +92,15 @@ fn nan_and_infinite_numbers_name_the_key() {
 fn non_positive_sizes_are_rejected() {
     let e = fails(&with("[camera]\nwidth = 0"), &[]);
     assert!(e.contains("camera.width"), "{e}");
-    let e = fails(&with("[camera]\nprojection = \"orthographic\"\nview_height = -2.0"), &[]);
+    let e = fails(
+        &with("[camera]\nprojection = \"orthographic\"\nview_height = -2.0"),
+        &[],
+    );
     assert!(e.contains("camera.view_height"), "{e}");
-    let e = fails("[[objects]]\nshape = \"sphere\"\nscale = [1.0, 0.0, 1.0]\n", &[]);
+    let e = fails(
+        "[[objects]]\nshape = \"sphere\"\nscale = [1.0, 0.0, 1.0]\n",
+        &[],
+    );
     assert!(e.contains("objects[0].scale[1]"), "{e}");
 }
 
@@ -94,15 +108,24 @@ fn non_positive_sizes_are_rejected() {
 fn field_of_view_outside_0_180_is_rejected() {
     for fov in ["180.0", "0.0", "-5.0", "200.0"] {
         let e = fails(&with(&format!("[camera]\nfov_y_deg = {fov}")), &[]);
-        assert!(e.contains("camera.fov_y_deg") && e.contains("(0, 180)"), "{e}");
+        assert!(
+            e.contains("camera.fov_y_deg") && e.contains("(0, 180)"),
+            "{e}"
+        );
     }
 }
 
 #[test]
 fn degenerate_view_and_up_vectors_are_rejected() {
-    let e = fails(&with("[camera]\neye = [1.0, 2.0, 3.0]\ntarget = [1.0, 2.0, 3.0]"), &[]);
+    let e = fails(
+        &with("[camera]\neye = [1.0, 2.0, 3.0]\ntarget = [1.0, 2.0, 3.0]"),
+        &[],
+    );
     assert!(e.contains("camera.target"), "{e}");
-    let e = fails(&with("[camera]\neye = [0.0, 5.0, 0.0]\nup = [0.0, 2.0, 0.0]"), &[]);
+    let e = fails(
+        &with("[camera]\neye = [0.0, 5.0, 0.0]\nup = [0.0, 2.0, 0.0]"),
+        &[],
+    );
     assert!(e.contains("camera.up") && e.contains("parallel"), "{e}");
     let e = fails(&with("[camera]\nup = [0.0, 0.0, 0.0]"), &[]);
     assert!(e.contains("camera.up"), "{e}");
@@ -114,7 +137,12 @@ fn missing_files_are_named() {
     assert!(e.contains("nope.obj") && e.contains("cannot read"), "{e}");
     // A scene file that does not exist.
     let o = Command::new(env!("CARGO_BIN_EXE_refshade"))
-        .args(["render", "/nonexistent/scene.toml", "-o", "/tmp/refshade-never.png"])
+        .args([
+            "render",
+            "/nonexistent/scene.toml",
+            "-o",
+            "/tmp/refshade-never.png",
+        ])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
@@ -139,8 +167,14 @@ fn mesh_with_out_of_range_index_names_the_line() {
 
 #[test]
 fn impossible_light_values_say_what_is_allowed() {
-    let e = fails(&with("[[lights]]\nposition = [0.0, 1.0, 0.0, 1.0]\nspot_cutoff_deg = 120.0"), &[]);
-    assert!(e.contains("lights[0].spot_cutoff_deg") && e.contains("[0, 90] or exactly 180"), "{e}");
+    let e = fails(
+        &with("[[lights]]\nposition = [0.0, 1.0, 0.0, 1.0]\nspot_cutoff_deg = 120.0"),
+        &[],
+    );
+    assert!(
+        e.contains("lights[0].spot_cutoff_deg") && e.contains("[0, 90] or exactly 180"),
+        "{e}"
+    );
     let e = fails(&with("[[lights]]\nattenuation = [0.0, 0.0, 0.0]"), &[]);
     assert!(e.contains("lights[0].attenuation"), "{e}");
     let e = fails(&with("[[lights]]\nattenuation = [1.0, -0.5, 0.0]"), &[]);
@@ -152,8 +186,14 @@ fn impossible_light_values_say_what_is_allowed() {
 #[test]
 fn bad_names_and_enumerations_list_the_choices() {
     let e = fails(&with("[render]\nshading = \"smooth\""), &[]);
-    assert!(e.contains("render.shading") && e.contains("\"gouraud\""), "{e}");
-    let e = fails("[[objects]]\nshape = \"sphere\"\nmaterial = \"nope\"\n", &[]);
+    assert!(
+        e.contains("render.shading") && e.contains("\"gouraud\""),
+        "{e}"
+    );
+    let e = fails(
+        "[[objects]]\nshape = \"sphere\"\nmaterial = \"nope\"\n",
+        &[],
+    );
     assert!(e.contains("objects[0].material"), "{e}");
     let e = fails(&with("[render]\nspp = 8\nsampler = \"grid\""), &[]);
     assert!(e.contains("render.spp") && e.contains("square"), "{e}");

@@ -85,9 +85,26 @@ fn degenerate_cameras_are_rejected() {
     let make = |eye: DVec3, target: DVec3, up: DVec3, fov: f64| {
         Camera::new(Projection::Perspective, eye, target, up, fov, 1.0, 8, 8)
     };
-    assert_eq!(make(DVec3::ONE, DVec3::ONE, DVec3::Y, 40.0).unwrap_err().0, "target");
-    assert_eq!(make(DVec3::ZERO, DVec3::Y, DVec3::Y, 40.0).unwrap_err().0, "up");
-    assert_eq!(make(DVec3::ZERO, DVec3::X, DVec3::ZERO, 40.0).unwrap_err().0, "up");
-    assert_eq!(make(DVec3::ZERO, DVec3::X, DVec3::Y, 180.0).unwrap_err().0, "fov_y_deg");
-    assert_eq!(make(DVec3::ZERO, DVec3::X, DVec3::Y, 0.0).unwrap_err().0, "fov_y_deg");
+    assert_eq!(
+        make(DVec3::ONE, DVec3::ONE, DVec3::Y, 40.0).unwrap_err().0,
+        "target"
+    );
+    assert_eq!(
+        make(DVec3::ZERO, DVec3::Y, DVec3::Y, 40.0).unwrap_err().0,
+        "up"
+    );
+    assert_eq!(
+        make(DVec3::ZERO, DVec3::X, DVec3::ZERO, 40.0)
+            .unwrap_err()
+            .0,
+        "up"
+    );
+    assert_eq!(
+        make(DVec3::ZERO, DVec3::X, DVec3::Y, 180.0).unwrap_err().0,
+        "fov_y_deg"
+    );
+    assert_eq!(
+        make(DVec3::ZERO, DVec3::X, DVec3::Y, 0.0).unwrap_err().0,
+        "fov_y_deg"
+    );
 }

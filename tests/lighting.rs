@@ -54,7 +54,8 @@ material = "m"
 fn expected(scale: f64, n_dot_l: f64, s: f64) -> [f64; 3] {
     let mut c = [0.0; 3];
     for i in 0..3 {
-        c[i] = GA[i] * KA[i] + scale * (KA[i] * IA[i] + KD[i] * ID[i] * n_dot_l + KS[i] * IS[i] * s);
+        c[i] =
+            GA[i] * KA[i] + scale * (KA[i] * IA[i] + KD[i] * ID[i] * n_dot_l + KS[i] * IS[i] * s);
     }
     c
 }
@@ -83,8 +84,16 @@ fn point_light_with_attenuation_blinn_and_phong() {
     let rv = 3.0 / d;
     let light = "position = [1.0, 2.0, 3.0, 1.0]\nattenuation = [1.0, 0.5, 0.25]";
     for s in [1.0, 2.0, 5.0, 10.0, 50.0, 100.0, 500.0, 1000.0] {
-        check(centre(light, "blinn", s), expected(att, nl, nh.powf(s)), &format!("blinn s={s}"));
-        check(centre(light, "phong", s), expected(att, nl, rv.powf(s)), &format!("phong s={s}"));
+        check(
+            centre(light, "blinn", s),
+            expected(att, nl, nh.powf(s)),
+            &format!("blinn s={s}"),
+        );
+        check(
+            centre(light, "phong", s),
+            expected(att, nl, rv.powf(s)),
+            &format!("phong s={s}"),
+        );
     }
 }
 
@@ -101,7 +110,11 @@ fn highlights_up_to_shininess_1000_near_the_mirror_direction() {
         let b = centre(light, "blinn", s);
         check(b, expected(1.0, lz, nh.powf(s)), &format!("blinn s={s}"));
         assert!(nh.powf(s) > 0.9, "the highlight is significant at s={s}");
-        check(centre(light, "phong", s), expected(1.0, lz, rv.powf(s)), &format!("phong s={s}"));
+        check(
+            centre(light, "phong", s),
+            expected(1.0, lz, rv.powf(s)),
+            &format!("phong s={s}"),
+        );
     }
 }
 
@@ -112,7 +125,11 @@ fn directional_light_is_not_attenuated() {
     let nl = 1.0 / 2f64.sqrt();
     // h = normalize((0, 1/sqrt2, 1/sqrt2 + 1)): |.|^2 = 2 + sqrt 2.
     let nh = (nl + 1.0) / (2.0 + 2f64.sqrt()).sqrt();
-    check(centre(light, "blinn", 20.0), expected(1.0, nl, nh.powf(20.0)), "directional");
+    check(
+        centre(light, "blinn", 20.0),
+        expected(1.0, nl, nh.powf(20.0)),
+        "directional",
+    );
 }
 
 #[test]
@@ -136,20 +153,40 @@ fn spot_inside_at_and_outside_the_cutoff() {
         -t.cos()
     );
     let spot = t.cos().powi(4);
-    check(centre(&inside, "blinn", 5.0), expected(att * spot, 1.0, 1.0), "inside");
+    check(
+        centre(&inside, "blinn", 5.0),
+        expected(att * spot, 1.0, 1.0),
+        "inside",
+    );
     // Exactly at the cutoff: the axis is perpendicular to -l and the cutoff is 90 degrees, so
     // cos(phi) = 0 = cos(cutoff) exactly: inclusive, spot = 0^0 = 1 with exponent 0 ...
     let at = format!("{base}spot_direction = [1.0, 0.0, 0.0]\nspot_cutoff_deg = 90.0");
-    check(centre(&at, "blinn", 5.0), expected(att, 1.0, 1.0), "at the cutoff, e = 0");
+    check(
+        centre(&at, "blinn", 5.0),
+        expected(att, 1.0, 1.0),
+        "at the cutoff, e = 0",
+    );
     // ... and 0^2 = 0 with exponent 2: only the global ambient term is left.
     let at2 = format!("{at}\nspot_exponent = 2.0");
-    check(centre(&at2, "blinn", 5.0), expected(0.0, 1.0, 1.0), "at the cutoff, e = 2");
+    check(
+        centre(&at2, "blinn", 5.0),
+        expected(0.0, 1.0, 1.0),
+        "at the cutoff, e = 2",
+    );
     // Just outside: cutoff 89.9 degrees.
     let out = format!("{base}spot_direction = [1.0, 0.0, 0.0]\nspot_cutoff_deg = 89.9");
-    check(centre(&out, "blinn", 5.0), expected(0.0, 1.0, 1.0), "outside");
+    check(
+        centre(&out, "blinn", 5.0),
+        expected(0.0, 1.0, 1.0),
+        "outside",
+    );
     // cutoff 180 is a point light whatever the direction.
     let point = format!("{base}spot_direction = [1.0, 0.0, 0.0]\nspot_cutoff_deg = 180.0");
-    check(centre(&point, "blinn", 5.0), expected(att, 1.0, 1.0), "cutoff 180");
+    check(
+        centre(&point, "blinn", 5.0),
+        expected(att, 1.0, 1.0),
+        "cutoff 180",
+    );
 }
 
 #[test]
@@ -176,5 +213,8 @@ fn f32_would_not_be_accurate_enough_for_high_shininess() {
         let nh32 = (theta as f32).cos();
         worst32 = worst32.max(rel(nh32.powf(1000.0) as f64, exact));
     }
-    assert!(worst32 > HAND_TOL, "f32 error {worst32:e} unexpectedly small");
+    assert!(
+        worst32 > HAND_TOL,
+        "f32 error {worst32:e} unexpectedly small"
+    );
 }

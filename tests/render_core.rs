@@ -34,7 +34,11 @@ fn quad_lit_head_on_by_a_directional_light_is_kd_times_id() {
     // The centre pixel sees the quad head-on: n.l = 1, so colour = kd * Id, alpha 1.
     let p = img.get(4, 3);
     for (c, want) in [0.6 * 0.9, 0.4 * 0.8, 0.2 * 0.7].into_iter().enumerate() {
-        assert!(rel(p[c] as f64, want) < PIXEL_REL_TOL, "channel {c}: {} vs {want}", p[c]);
+        assert!(
+            rel(p[c] as f64, want) < PIXEL_REL_TOL,
+            "channel {c}: {} vs {want}",
+            p[c]
+        );
     }
     assert_eq!(p[3], 1.0);
 }
@@ -48,7 +52,11 @@ fn default_ambient_terms_add_ga_ka() {
     let p = render_scene(&scene(&text)).get(4, 3);
     for (c, kd_id) in [0.6 * 0.9, 0.4 * 0.8, 0.2 * 0.7].into_iter().enumerate() {
         let want = 0.04 + kd_id;
-        assert!(rel(p[c] as f64, want) < PIXEL_REL_TOL, "channel {c}: {} vs {want}", p[c]);
+        assert!(
+            rel(p[c] as f64, want) < PIXEL_REL_TOL,
+            "channel {c}: {} vs {want}",
+            p[c]
+        );
     }
 }
 
@@ -89,7 +97,10 @@ translate = [0.05, 0.1, -0.2]
         }
     }
     assert_eq!(mismatches, 0, "{undecidable} undecidable pixels");
-    assert!(inside > 1000, "the sphere must cover a good part of the image: {inside}");
+    assert!(
+        inside > 1000,
+        "the sphere must cover a good part of the image: {inside}"
+    );
 }
 
 const BUSY: &str = r#"

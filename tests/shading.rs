@@ -173,19 +173,25 @@ fn oracle_check(mode: &str) {
             // Brute-force closest triangle over every object.
             let mut best: Option<(f64, usize, usize, DVec3)> = None;
             for (oi, o) in s.objects.iter().enumerate() {
-                let Body::Mesh { mesh, .. } = &o.body else { continue };
+                let Body::Mesh { mesh, .. } = &o.body else {
+                    continue;
+                };
                 for f in 0..mesh.triangle_count() {
                     let p = mesh.corners(f).map(|c| c.as_dvec3());
-                    if let Some((t, b)) = hit(ray.origin, ray.dir, p) {
-                        if best.is_none_or(|bb| t < bb.0) {
-                            best = Some((t, oi, f, b));
-                        }
+                    if let Some((t, b)) = hit(ray.origin, ray.dir, p)
+                        && best.is_none_or(|bb| t < bb.0)
+                    {
+                        best = Some((t, oi, f, b));
                     }
                 }
             }
             let k = (y * cam.width + x) as usize;
             let Some((_, oi, f, b)) = best else {
-                assert_eq!(tri[k], u32::MAX, "pixel ({x},{y}): refshade hit, oracle missed");
+                assert_eq!(
+                    tri[k],
+                    u32::MAX,
+                    "pixel ({x},{y}): refshade hit, oracle missed"
+                );
                 continue;
             };
             // Edge pixels: the two may pick different neighbours; compare only agreed ones.
@@ -193,7 +199,9 @@ fn oracle_check(mode: &str) {
                 skipped += 1;
                 continue;
             }
-            let Body::Mesh { mesh, .. } = &s.objects[oi].body else { unreachable!() };
+            let Body::Mesh { mesh, .. } = &s.objects[oi].body else {
+                unreachable!()
+            };
             let p = mesh.corners(f).map(|c| c.as_dvec3().extend(1.0));
             let [na, nb, nc] = mesh.normal_indices[f];
             let n = [na, nb, nc].map(|i| mesh.normals[i as usize].as_dvec3());
@@ -219,8 +227,14 @@ fn oracle_check(mode: &str) {
             compared += 1;
         }
     }
-    assert!(compared > 1000, "{mode}: only {compared} pixels compared ({skipped} skipped)");
-    assert!(skipped * 20 < compared, "{mode}: too many edge pixels skipped: {skipped}");
+    assert!(
+        compared > 1000,
+        "{mode}: only {compared} pixels compared ({skipped} skipped)"
+    );
+    assert!(
+        skipped * 20 < compared,
+        "{mode}: too many edge pixels skipped: {skipped}"
+    );
     eprintln!("{mode}: {compared} pixels compared, {skipped} edge pixels skipped, worst {worst:e}");
 }
 
@@ -333,7 +347,9 @@ fn gouraud_equals_phong_at_the_vertices() {
     // At a corner both modes evaluate the equation with that corner's normal and position.
     let s_g = scene(&BIG_TRIANGLE.replace("SHADING", "gouraud"));
     let s_p = scene(&BIG_TRIANGLE.replace("SHADING", "phong"));
-    let Body::Mesh { mesh, .. } = &s_g.objects[0].body else { unreachable!() };
+    let Body::Mesh { mesh, .. } = &s_g.objects[0].body else {
+        unreachable!()
+    };
     for corner in mesh.corners(0) {
         let target = corner.as_dvec3();
         let centroid = (0..3).map(|i| mesh.corners(0)[i].as_dvec3()).sum::<DVec3>() / 3.0;
@@ -346,7 +362,10 @@ fn gouraud_equals_phong_at_the_vertices() {
         let p = refshade::shading::fragment(&s_p, &sp, &|_| 1.0);
         // 1e-9 of the way into the triangle: the colours differ by about 1e-9 times their
         // gradient (shininess 200 across a unit triangle), far below 1e-6.
-        assert!((g - p).abs().max_element() < 1e-6, "corner {target}: {g} vs {p}");
+        assert!(
+            (g - p).abs().max_element() < 1e-6,
+            "corner {target}: {g} vs {p}"
+        );
     }
 }
 
@@ -356,7 +375,9 @@ fn perspective_correct_weights_are_3d_barycentrics() {
     // screen-space barycentrics and w the clip w (eye depth). For a point on a triangle this
     // gives the 3D barycentric weights; refshade's Gouraud interpolates with the latter.
     let s = scene(&BIG_TRIANGLE.replace("SHADING", "gouraud"));
-    let Body::Mesh { mesh, .. } = &s.objects[0].body else { unreachable!() };
+    let Body::Mesh { mesh, .. } = &s.objects[0].body else {
+        unreachable!()
+    };
     let p = mesh.corners(0).map(|c| c.as_dvec3());
     let view = s.camera.world_from_camera().inverse();
     let tan = (0.5 * s.camera.fov_y_deg.to_radians()).tan();
@@ -379,6 +400,10 @@ fn perspective_correct_weights_are_3d_barycentrics() {
         let denom: f64 = (0..3).map(|i| b[i] / scr[i].1).sum();
         let pc = DVec3::new(b[0] / scr[0].1, b[1] / scr[1].1, b[2] / scr[2].1) / denom;
         // Both are f64 computations of the same weights from the same point.
-        assert!((pc - surf.bary).abs().max_element() < 1e-9, "{pc} vs {}", surf.bary);
+        assert!(
+            (pc - surf.bary).abs().max_element() < 1e-9,
+            "{pc} vs {}",
+            surf.bary
+        );
     }
 }
