@@ -1,0 +1,158 @@
+//! The command line: help, version, the output formats and layers, export, --debug-pixel, and
+//! command-line values overriding the file's.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn refshade(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_refshade"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("refshade-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+#[test]
+fn version_and_help() {
+    let o = refshade(&["--version"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains(env!("CARGO_PKG_VERSION")));
+    let o = refshade(&["render", "--help"]);
+    let help = String::from_utf8_lossy(&o.stdout);
+    for flag in [
+        "--spp",
+        "--width",
+        "--height",
+        "--threads",
+        "--seed",
+        "--quiet",
+        "--debug-pixel",
+        "-o",
+    ] {
+        assert!(help.contains(flag), "help lacks {flag}");
+    }
+}
+
+#[test]
+fn exr_carries_rgba_and_the_requested_layers() {
+    let scene = tmp("layers.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\nwidth = 16\nheight = 12\n[render]\nlayers = [\"depth\", \"normal\", \"shading_normal\", \"uv\", \"object_id\", \"triangle_id\"]\n[[objects]]\nshape = \"sphere\"\n",
+    )
+    .unwrap();
+    let out = tmp("layers.exr");
+    let o = refshade(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--width",
+        "20",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = refshade::output::read_exr_rgba(&out).unwrap();
+    assert_eq!(
+        (img.width, img.height),
+        (20, 12),
+        "--width overrides the file"
+    );
+    // The centre pixel sees the unit sphere from z = 5 at depth 4 (eye-space depth = t).
+    let meta = exr::meta::MetaData::read_from_file(&out, false).unwrap();
+    let names: Vec<String> = meta.headers[0]
+        .channels
+        .list
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect();
+    for ch in [
+        "A",
+        "B",
+        "G",
+        "R",
+        "depth.Z",
+        "Ng.X",
+        "Ns.Z",
+        "uv.U",
+        "object_id.id",
+        "triangle_id.id",
+    ] {
+        assert!(
+            names.iter().any(|n| n == ch),
+            "missing channel {ch}: {names:?}"
+        );
+    }
+    let centre = img.get(10, 6);
+    assert_eq!(centre[3], 1.0);
+}
+
+#[test]
+fn export_writes_the_resolved_scene() {
+    let out = tmp("default.json");
+    let o = refshade(&["export", "scenes/default.toml", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["format"], "refshade-resolved-scene");
+    assert_eq!(
+        v["lights"][0]["position"],
+        serde_json::json!([1.0, 2.0, 3.0, 1.0])
+    );
+    assert_eq!(v["objects"][0]["material"]["shininess"], 100.0);
+    let n = v["objects"][0]["mesh"]["indices"].as_array().unwrap().len();
+    assert!(n > 1000, "the teapot's triangles: {n}");
+}
+
+#[test]
+fn debug_pixel_explains_the_hit_and_each_light() {
+    let o = refshade(&["render", "scenes/default.toml", "--debug-pixel", "256,256"]);
+    assert!(o.status.success());
+    let s = String::from_utf8_lossy(&o.stdout);
+    for word in [
+        "hit object 0",
+        "barycentrics",
+        "Ng",
+        "Ns",
+        "uv",
+        "light 0 (point)",
+        "diffuse",
+        "specular",
+    ] {
+        assert!(s.contains(word), "missing {word}: {s}");
+    }
+    let o = refshade(&["render", "scenes/default.toml", "--debug-pixel", "999,1"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn png_output_and_summary() {
+    let out = tmp("small.png");
+    let o = refshade(&[
+        "render",
+        "scenes/default.toml",
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--spp",
+        "4",
+    ]);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("64x48, 4 spp") && err.contains("rays/s") && err.contains("non-finite"),
+        "{err}"
+    );
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (64, 48));
+    let o = refshade(&["render", "scenes/default.toml", "-o", "x.tiff"]);
+    assert_eq!(o.status.code(), Some(2));
+}
