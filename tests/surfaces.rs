@@ -18,9 +18,7 @@ fn close(got: f32, want: f64, what: &str) {
 /// Two quads seen head-on under a headlight (directional along +z), diffuse only: the near one
 /// translucent. Colour = kd * n.l with n.l = 1.
 fn two_quads(near_alpha: f64, order_swapped: bool, shadows: bool) -> String {
-    let near = format!(
-        "[[objects]]\nname = \"near\"\nshape = \"mesh\"\nmesh = \"data/two_quads.obj\"\nmaterial = \"glass\"\ntranslate = [0.0, 0.0, 0.5]\nscale = [0.5, 0.5, 1.0]\n"
-    );
+    let near = "[[objects]]\nname = \"near\"\nshape = \"mesh\"\nmesh = \"data/two_quads.obj\"\nmaterial = \"glass\"\ntranslate = [0.0, 0.0, 0.5]\nscale = [0.5, 0.5, 1.0]\n";
     let far = "[[objects]]\nname = \"far\"\nshape = \"mesh\"\nmesh = \"data/two_quads.obj\"\nmaterial = \"wall\"\n";
     let objects = if order_swapped {
         format!("{far}{near}")
