@@ -79,7 +79,9 @@ class GLDirect(mi.SamplingIntegrator):
     def _next_surface(self, scene, ray, active):
         """(ray, si) of the next surface to shade along ray; the returned ray is the one that
         hit it (ray(si.t) = the hit point)."""
-        si = scene.ray_intersect(ray, active)
+        # Camera rays and their continuations are coherent: Embree's coherent traversal makes
+        # them about 3x faster on the 100k-triangle sphere (bench.py), with the same hits.
+        si = scene.ray_intersect(ray, mi.RayFlags.All, True, active)
         if self.back_faces != 'cull':
             return ray, si
         # GL culls back faces before the depth test, so the visible surface is the first front
@@ -91,7 +93,7 @@ class GLDirect(mi.SamplingIntegrator):
 
         def step(ray, si):
             ray = _past(ray, si)
-            return ray, scene.ray_intersect(ray, is_back(ray, si))
+            return ray, scene.ray_intersect(ray, mi.RayFlags.All, True, is_back(ray, si))
 
         return dr.while_loop((ray, si), is_back, step)
 
