@@ -41,7 +41,8 @@ struct RenderArgs {
     /// the current directory.
     #[arg(short, long)]
     output: Option<PathBuf>,
-    /// Samples per pixel (overrides render.spp).
+    /// Samples per pixel (overrides render.spp). With the default centre sampler, more than
+    /// one sample switches to the jittered sampler.
     #[arg(long)]
     spp: Option<u32>,
     /// Image width in pixels (overrides camera.width).
