@@ -210,6 +210,13 @@ fn layers(scene: &Scene) -> Vec<LayerData> {
                 .collect(),
         )
     };
+    let xyz = |g: &dyn Fn(&crate::surface::Surface) -> glam::DVec3| {
+        ["X", "Y", "Z"]
+            .into_iter()
+            .enumerate()
+            .map(|(i, name)| (name, f(&|s| g(s)[i] as f32, 0.0)))
+            .collect::<Vec<_>>()
+    };
     scene
         .settings
         .layers
@@ -221,19 +228,11 @@ fn layers(scene: &Scene) -> Vec<LayerData> {
             },
             Layer::GeometricNormal => LayerData {
                 name: "Ng",
-                channels: vec![
-                    ("X", f(&|s| s.ng.x as f32, 0.0)),
-                    ("Y", f(&|s| s.ng.y as f32, 0.0)),
-                    ("Z", f(&|s| s.ng.z as f32, 0.0)),
-                ],
+                channels: xyz(&|s| s.ng),
             },
             Layer::ShadingNormal => LayerData {
                 name: "Ns",
-                channels: vec![
-                    ("X", f(&|s| s.ns.x as f32, 0.0)),
-                    ("Y", f(&|s| s.ns.y as f32, 0.0)),
-                    ("Z", f(&|s| s.ns.z as f32, 0.0)),
-                ],
+                channels: xyz(&|s| s.ns),
             },
             Layer::Uv => LayerData {
                 name: "uv",
