@@ -120,6 +120,7 @@ pub fn resolved_json(scene: &Scene) -> Value {
             "global_ambient": c4(s.global_ambient),
             "background": c4(s.background),
             "seed": s.seed,
+            "max_depth": s.max_depth,
         },
         "lights": lights,
         "objects": objects,
