@@ -177,25 +177,21 @@ impl QueryRay {
     ///
     /// With `d_i = ±0` the slab terms are `±inf` (origin outside the slab: the interval comes
     /// out empty) or `0 * inf = NaN` (origin exactly on a slab plane). The max/min folds below
-    /// are written `if x > acc { x } else { acc }`, which ignores a NaN `x`, so an origin on the
-    /// plane of a slab it runs parallel to leaves that axis unconstrained, as the closed slab
-    /// requires (hard-cases A4).
+    /// ignore a NaN term, so an origin on the plane of a slab it runs parallel to leaves that
+    /// axis unconstrained, as the closed slab requires (hard-cases A4).
     #[inline(always)]
     fn slab(&self, b: &Aabb, t_lo: f32, t_hi: f32) -> Option<f32> {
         let t_min = (b.min - self.org) * self.inv;
         let t_max = (b.max - self.org) * self.inv;
         let near = Vec3A::select(self.neg, t_max, t_min);
-        let far = Vec3A::select(self.neg, t_min, t_max);
-        let mut t_near = t_lo;
-        for x in [near.x, near.y, near.z] {
-            t_near = if x > t_near { x } else { t_near };
-        }
-        let mut t_far = f32::INFINITY;
-        for x in [far.x, far.y, far.z] {
-            t_far = if x < t_far { x } else { t_far };
-        }
-        t_far *= FAR_SCALE;
-        t_far = if t_hi < t_far { t_hi } else { t_far };
+        let far = Vec3A::select(self.neg, t_min, t_max) * FAR_SCALE;
+        // Replace NaN lanes (x != x) by the ray's own bounds before any min/max: glam leaves
+        // NaN propagation in min/max unspecified, and it differs between SIMD back ends.
+        let (lo, hi) = (Vec3A::splat(t_lo), Vec3A::splat(t_hi));
+        let near = Vec3A::select(near.cmpeq(near), near, lo);
+        let far = Vec3A::select(far.cmpeq(far), far, hi);
+        let t_near = near.max(lo).max_element();
+        let t_far = far.min(hi).min_element();
         (t_near <= t_far).then_some(t_near)
     }
 }
@@ -423,13 +419,11 @@ impl Bvh {
         let t_lo = lower_bound(after);
         let mut t_hi = upper_bound(best.t);
         stack.clear();
-        if let Some(t) = q.slab(root.aabb(), t_lo, t_hi) {
-            stack.push((0, t));
+        if q.slab(root.aabb(), t_lo, t_hi).is_none() {
+            return Hit::MISS;
         }
-        while let Some((index, t_near)) = stack.pop() {
-            if t_near > t_hi {
-                continue;
-            }
+        let mut index = 0;
+        'nodes: loop {
             let node = &self.nodes[index as usize];
             if node.is_leaf() {
                 let first = node.first_index as usize;
@@ -455,21 +449,42 @@ impl Bvh {
                     }
                 }
             } else {
+                // Descend into the nearer child that the ray meets; keep the other for later.
                 let left = node.first_index;
                 let t_left = q.slab(self.nodes[left as usize].aabb(), t_lo, t_hi);
                 let t_right = q.slab(self.nodes[left as usize + 1].aabb(), t_lo, t_hi);
                 match (t_left, t_right) {
-                    (Some(l), Some(r)) if l <= r => {
-                        stack.push((left + 1, r));
-                        stack.push((left, l));
-                    }
                     (Some(l), Some(r)) => {
-                        stack.push((left, l));
-                        stack.push((left + 1, r));
+                        let (near, far, t_far) = if l <= r {
+                            (left, left + 1, r)
+                        } else {
+                            (left + 1, left, l)
+                        };
+                        stack.push((far, t_far));
+                        index = near;
+                        continue 'nodes;
                     }
-                    (Some(l), None) => stack.push((left, l)),
-                    (None, Some(r)) => stack.push((left + 1, r)),
+                    (Some(_), None) => {
+                        index = left;
+                        continue 'nodes;
+                    }
+                    (None, Some(_)) => {
+                        index = left + 1;
+                        continue 'nodes;
+                    }
                     (None, None) => {}
+                }
+            }
+            // Next pending node that can still hold an accepted hit (the bound may have
+            // shrunk since it was pushed).
+            loop {
+                match stack.pop() {
+                    None => break 'nodes,
+                    Some((i, t_near)) if t_near <= t_hi => {
+                        index = i;
+                        continue 'nodes;
+                    }
+                    Some(_) => {}
                 }
             }
         }
