@@ -23,14 +23,18 @@ use crate::transform::Transform;
 /// The closed set of analytic shapes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AnalyticKind {
+    /// Radius 1 at the origin.
     Sphere,
+    /// `y = 0`, normal `+y`, unbounded.
     Plane,
+    /// Radius 1 in `y = 0`, normal `+y`.
     Disk,
 }
 
 /// One analytic shape in the scene.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AnalyticShape {
+    /// Which shape, in object space.
     pub kind: AnalyticKind,
     /// world_from_object
     pub to_world: Transform,
@@ -72,6 +76,7 @@ fn solve_quadratic(a: f64, b: f64, c: f64, disc: f64) -> Option<(f64, f64)> {
 }
 
 impl AnalyticShape {
+    /// A shape of `kind` placed by `to_world`.
     pub fn new(kind: AnalyticKind, to_world: Transform) -> AnalyticShape {
         AnalyticShape { kind, to_world }
     }
@@ -167,7 +172,8 @@ mod tests {
         // (t - 1)(t - 1e9) = t^2 - (1e9 + 1) t + 1e9: the small root survives cancellation.
         let b = -(1e9 + 1.0) / 2.0;
         let (t0, t1) = solve_quadratic(1.0, b, 1e9, b * b - 1e9).unwrap();
-        assert!((t0 - 1.0).abs() < TOL && (t1 - 1e9).abs() < 1e-3);
+        // The large root is exact to a few ulps of 1e9 (~1e-7).
+        assert!((t0 - 1.0).abs() < TOL && (t1 / 1e9 - 1.0).abs() < TOL);
         assert_eq!(solve_quadratic(1.0, 0.0, 1.0, -1.0), None);
         assert_eq!(solve_quadratic(1.0, 0.0, 0.0, 0.0), Some((0.0, 0.0)));
         assert_eq!(solve_quadratic(1.0, 0.0, 1.0, f64::NAN), None);

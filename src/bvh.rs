@@ -68,6 +68,7 @@ pub enum BuildQuality {
 }
 
 impl BuildQuality {
+    /// Every preset, fastest build first.
     pub const ALL: [BuildQuality; 4] = [
         BuildQuality::VeryFast,
         BuildQuality::Fast,
@@ -125,11 +126,13 @@ pub struct BvhStats {
     pub triangles: usize,
     /// Of those, zero-area triangles left out of the tree (never hit).
     pub degenerate: usize,
-    /// Nodes reachable from the root, and how many are leaves.
+    /// Nodes reachable from the root.
     pub nodes: usize,
+    /// Leaves among `nodes`.
     pub leaves: usize,
     /// Levels from the root to the deepest leaf (1 for a single leaf, 0 when empty).
     pub depth: usize,
+    /// The preset used.
     pub quality: BuildQuality,
     /// Wall time of the whole build: boxes, obvhs, reordering and validation.
     pub build_time: Duration,
@@ -344,6 +347,7 @@ impl Bvh {
         Ok((nodes, leaves, depth))
     }
 
+    /// What the build produced and how long it took.
     pub fn stats(&self) -> &BvhStats {
         &self.stats
     }

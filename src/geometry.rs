@@ -15,6 +15,7 @@ use crate::analytic::AnalyticShape;
 use crate::bvh::{BuildQuality, Bvh};
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
 
+/// Everything a ray can hit, with one primitive id space.
 #[derive(Clone, Debug, Default)]
 pub struct Geometry {
     bvh: Bvh,
@@ -44,10 +45,12 @@ impl Geometry {
         })
     }
 
+    /// The triangle accelerator (statistics, node arrays for other traversals).
     pub fn bvh(&self) -> &Bvh {
         &self.bvh
     }
 
+    /// Triangles given to [`Geometry::new`]; also the id of the first analytic shape.
     pub fn triangle_count(&self) -> usize {
         self.triangles.len()
     }
@@ -57,6 +60,7 @@ impl Geometry {
         self.triangles.len() + self.analytic.len()
     }
 
+    /// True for a triangle id, false for an analytic shape's (or [`NO_PRIM`]).
     pub fn is_triangle(&self, prim: u32) -> bool {
         (prim as usize) < self.triangles.len()
     }

@@ -28,11 +28,15 @@ pub struct TriRay {
     /// Axis permutation: `kz` = argmax |dir|, `kx`, `ky` the next two axes, swapped when
     /// `dir[kz] < 0` so the winding (and the sign of `det`) is preserved.
     pub kx: usize,
+    /// See `kx`.
     pub ky: usize,
+    /// See `kx`.
     pub kz: usize,
-    /// Shear `Sx = dir[kx] / dir[kz]`, `Sy = dir[ky] / dir[kz]`, `Sz = 1 / dir[kz]`.
+    /// Shear `Sx = dir[kx] / dir[kz]`.
     pub sx: f32,
+    /// Shear `Sy = dir[ky] / dir[kz]`.
     pub sy: f32,
+    /// Scale `Sz = 1 / dir[kz]`.
     pub sz: f32,
 }
 
@@ -40,8 +44,11 @@ pub struct TriRay {
 /// and 2 (`p = (1-u-v) p0 + u p1 + v p2`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriHit {
+    /// Distance along the ray in units of `|dir|`, `>= 0`.
     pub t: f32,
+    /// Weight of vertex 1.
     pub u: f32,
+    /// Weight of vertex 2.
     pub v: f32,
 }
 

@@ -733,6 +733,10 @@ fn grazing_rays_give_no_nan() {
     assert_eq!(shapes[0].intersect(&ray, 0, HitKey::START), Some(5.0));
 }
 
+/// o + t d against the reprojected point: the error of t (a few f64 ulps) times |d| <= ~40,
+/// plus the transform's rounding, on a scene of size ~10.
+const REPROJECTION_TOL: f64 = 1e-9;
+
 #[test]
 fn transformed_sphere_hits_lie_on_the_ellipsoid_with_perpendicular_normals() {
     let s = sphere(Transform::from_srt(
@@ -760,8 +764,8 @@ fn transformed_sphere_hits_lie_on_the_ellipsoid_with_perpendicular_normals() {
         }
         assert!((surf.n.length() - 1.0).abs() < F64_TOL);
         assert!(surf.n.dot(surf.p - centre) > 0.0, "outward");
-        // The unprojected point agrees with the reprojected one to well within the scene.
-        assert!((ray.at(t) - surf.p).length() < 1e-9);
+        // The unprojected point agrees with the reprojected one.
+        assert!((ray.at(t) - surf.p).length() < REPROJECTION_TOL);
     }
     assert_eq!(hits, 10_000);
 }
@@ -788,7 +792,8 @@ fn plane_and_disk_hits_and_the_disk_rim() {
             .expect("aimed at the plane");
         assert!((hit_t - 1.0).abs() < F64_TOL);
         let surf = plane.surface(&ray, hit_t);
-        assert!((surf.p - target).length() < F64_TOL * 10.0);
+        // Both points went through the transform, which is ~10 units from the origin.
+        assert!((surf.p - target).length() < 10.0 * F64_TOL);
         let in_plane = t.vector(DVec3::new(1.0, 0.0, 0.5));
         assert!(surf.n.dot(in_plane.normalize()).abs() < F64_TOL);
     }
