@@ -48,16 +48,24 @@ pub fn describe(scene: &Scene, x: u32, y: u32) -> String {
     let _ = writeln!(o, "  Ns {:?}", s.ns);
     let _ = writeln!(o, "  uv {:?}", s.uv);
     let _ = writeln!(o, "  material \"{}\"", mat.name);
-    // Per-light terms at the sample point with the normal the mode uses there (Gouraud
-    // interpolates corner colours, so its per-sample terms are shown for information).
-    let n = match obj.shading {
-        ShadingMode::Flat | ShadingMode::Faceted => s.ng,
-        _ => s.ns,
+    // Per-light terms where the mode evaluates the equation: flat at the centroid with the face
+    // normal; faceted and Phong at the sample; Gouraud interpolates its corner colours, so its
+    // per-sample terms (with the interpolated normal) are shown for information only.
+    let (p, n, note) = match (obj.shading, s.corners) {
+        (ShadingMode::Flat, Some(c)) => ((c.p[0] + c.p[1] + c.p[2]) / 3.0, s.ng, "at the centroid"),
+        (ShadingMode::Faceted, _) => (s.p, s.ng, "at the sample, face normal"),
+        (ShadingMode::Gouraud, Some(_)) => (
+            s.p,
+            s.ns,
+            "at the sample, for information: Gouraud interpolates the corner colours",
+        ),
+        _ => (s.p, s.ns, "at the sample"),
     };
     let n = shading::oriented(scene, &s, n);
-    let v = (scene.camera.eye - s.p).normalize();
+    let v = (scene.camera.eye - p).normalize();
+    let _ = writeln!(o, "  light terms {note}:");
     for (i, light) in scene.lights.iter().enumerate() {
-        let t = lighting::light_terms(light, s.p, n, v, mat, scene.settings.specular);
+        let t = lighting::light_terms(light, p, n, v, mat, scene.settings.specular);
         let _ = writeln!(
             o,
             "  light {i} ({}): att*spot {:.9}, n.l {:.9}, ambient {:?}, diffuse {:?}, specular {:?}",

@@ -213,10 +213,13 @@ pub fn to_world(mesh: &Mesh, t: &Transform, file: &Path, what: &str) -> Result<M
     let mut out = mesh.clone();
     for p in &mut out.positions {
         *p = t.point(p.as_dvec3()).as_vec3();
-        if !p.is_finite() {
+        if !p.is_finite() || p.abs().max_element() > MAX_COORD {
             return Err(Error::input(
                 file,
-                format!("{what}: a vertex leaves the f32 range after its transform"),
+                format!(
+                    "{what}: a vertex is at {p} after its transform: world coordinates must be \
+                     within +-{MAX_COORD:e} (f32 geometry has no precision left beyond)"
+                ),
             ));
         }
     }
@@ -236,6 +239,10 @@ pub fn to_world(mesh: &Mesh, t: &Transform, file: &Path, what: &str) -> Result<M
     }
     Ok(out)
 }
+
+/// Largest world coordinate of a mesh vertex: f32's spacing there is 2^-24 * 1e10 = 600
+/// units, and obvhs' f32 surface-area heuristic degrades (a near-linear tree) far beyond it.
+pub const MAX_COORD: f32 = 1e10;
 
 /// The world-space corner positions of every triangle, for the accelerator.
 pub fn triangles(mesh: &Mesh) -> impl Iterator<Item = [Vec3; 3]> + '_ {

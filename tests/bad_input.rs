@@ -200,3 +200,12 @@ fn bad_names_and_enumerations_list_the_choices() {
     let e = fails(&with("[materials.m]\ndiffuse = [0.5, 0.5]"), &[]);
     assert!(e.contains("materials.m.diffuse"), "{e}");
 }
+
+#[test]
+fn coordinates_beyond_f32_precision_are_rejected() {
+    let e = fails(
+        "[[objects]]\nshape = \"box\"\nscale = [1.0e11, 1.0, 1.0]\n",
+        &[],
+    );
+    assert!(e.contains("objects[0]") && e.contains("within"), "{e}");
+}
