@@ -2,10 +2,13 @@
 //! triangle, barycentrics, t), both normals, uv, and each light's ambient, diffuse and specular
 //! contribution at that point.
 
+use crate::integrator;
 use crate::lighting;
+use crate::ray::HitKey;
 use crate::render::first_surface;
 use crate::scene::Scene;
-use crate::shading::{self, ShadingMode};
+use crate::shading::{self, BackFaces, ShadingMode};
+use crate::surface::surface;
 use std::fmt::Write;
 
 pub fn describe(scene: &Scene, x: u32, y: u32) -> String {
@@ -77,10 +80,42 @@ pub fn describe(scene: &Scene, x: u32, y: u32) -> String {
             t.specular
         );
     }
-    let frag = shading::fragment(scene, &s, &|_| 1.0);
-    let _ = writeln!(
-        o,
-        "  fragment colour (unshadowed, before output clamp) {frag:?}"
-    );
+    let vis: Vec<f64> = (0..scene.lights.len())
+        .map(|l| integrator::visibility(scene, &s, l))
+        .collect();
+    if scene.features.shadows {
+        let _ = writeln!(o, "  shadow factor per light {vis:?}");
+    }
+    let frag = shading::fragment(scene, &s, &|l| vis[l]);
+    let _ = writeln!(o, "  fragment colour (before output clamp) {frag:?}");
+    if scene.features.translucency {
+        // Every surface the ray composites, front to back, as the integrator visits them.
+        let mut key = HitKey::START;
+        let _ = writeln!(o, "  surfaces along the ray:");
+        for depth in 0..scene.settings.max_depth {
+            let hit = scene.geometry.intersect(&ray, key);
+            if !hit.is_hit() {
+                break;
+            }
+            key = hit.key();
+            let s = surface(scene, &ray, &hit);
+            let obj = &scene.objects[s.object as usize];
+            let alpha = scene.materials[scene.material_for(obj, s.front)].alpha();
+            let culled = !s.front && scene.settings.back_faces == BackFaces::Cull;
+            let side = match (s.front, culled) {
+                (true, _) => "front",
+                (false, false) => "back",
+                (false, true) => "back, culled: passed through",
+            };
+            let _ = writeln!(
+                o,
+                "    {depth}: object {} \"{}\" t = {:.9} alpha {alpha} {side}",
+                s.object, obj.name, s.t
+            );
+            if alpha >= 1.0 && !culled {
+                break;
+            }
+        }
+    }
     o
 }

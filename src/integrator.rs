@@ -229,3 +229,16 @@ fn transmittance(scene: &Scene, ray: &Ray) -> f64 {
         last_object = object;
     }
 }
+
+/// Light `l`'s shadow factor at surface `s` (1 without shadows): for --debug-pixel.
+pub fn visibility(scene: &Scene, s: &Surface, l: usize) -> f64 {
+    if !scene.features.shadows {
+        return 1.0;
+    }
+    match shadow_ray(s, &scene.lights[l]) {
+        Some(ray) if scene.features.translucency => transmittance(scene, &ray),
+        Some(ray) if scene.geometry.occluded(&ray, HitKey::START) => 0.0,
+        Some(_) => 1.0,
+        None => 1.0,
+    }
+}
