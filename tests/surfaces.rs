@@ -354,3 +354,34 @@ translate = {translate}
         );
     }
 }
+
+#[test]
+fn scene_keys_choose_vertex_normal_weighting_and_crease() {
+    use refshade::scene::Body;
+    let normals_of = |extra: &str| {
+        let s = scene(&format!(
+            "[[objects]]\nshape = \"box\"\ntessellation = 1\nrecompute_normals = true\n{extra}\n"
+        ));
+        let Body::Mesh { mesh, .. } = &s.objects[0].body else {
+            unreachable!()
+        };
+        mesh.normals.clone()
+    };
+    // Without a crease every cube corner gets one averaged normal: none is axis-aligned.
+    // Angle weighting gives the exact diagonal (hard-cases C2); the cube's 8 corners.
+    let smooth = normals_of("normal_weighting = \"angle\"");
+    let k = 1.0 / 3f32.sqrt();
+    assert!(
+        smooth
+            .iter()
+            .all(|n| (n.abs() - glam::Vec3::splat(k)).abs().max_element() < 1e-6)
+    );
+    // With a 30 degree crease the faces keep their own normals: all axis-aligned.
+    let creased = normals_of("crease_deg = 30.0");
+    assert!(
+        creased
+            .iter()
+            .all(|n| (n.abs().max_element() - 1.0).abs() < 1e-6),
+        "{creased:?}"
+    );
+}
