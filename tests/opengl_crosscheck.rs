@@ -34,14 +34,15 @@ use std::sync::OnceLock;
 /// level, except that a value near a rounding threshold (k + 0.5) / 255 can round either way.
 const TOL: i32 = 1;
 
-/// At most this fraction of the covered pixels may be masked. Rationale: a pixel is masked only
-/// if its centre is within rounding error (~1e-6 pixel) of a triangle edge, where GL's tie rule
-/// and refshade's watertight test may choose different sides. For a generic pixel that
-/// happens with probability ~1e-6 per edge it touches; the exceptions are edges that pass
-/// exactly through pixel centres, as symmetric scenes produce (a straight edge through the
-/// image's centre row or column, a diagonal at 45 degrees). Even such an edge masks at most one
-/// pixel per row it crosses, so a few hundred triangle edges on ~20,000 covered pixels stay
-/// below 1%. Measured: see results/opengl/README.md.
+/// At most this fraction of the covered pixels may be masked. Why: the masked pixels are
+/// OpenGL's (tests/opengl/edge_distances.py: at each pixel where render.py's ids differ from a
+/// float64 pixel-centre ray cast, refshade's equal the cast, and there are as many such pixels
+/// as masked ones). llvmpipe rasterizes in fixed point with 8 sub-pixel bits (vertices on a
+/// 1/256-pixel grid), so an edge moves by at most ~0.003 pixel and only pixel centres that
+/// close to an edge can change sides (measured: all within 0.0014 pixel). The masked fraction is then about 2 x 0.003 x the edge length per covered pixel,
+/// which is 3.4 / s for right triangles with legs of s pixels: about 1% at s = 2 (triangles
+/// of 2 square pixels or more; the finest scene, sphere_fine, has ~3). Measured worst: 0.12%
+/// (results/opengl/README.md).
 const MASKED_BOUND: f64 = 0.01;
 
 /// The clamp finding: pixels where clamp = "lit" and "output" differ by more than this...
@@ -956,6 +957,11 @@ fn report_text(m: &Value) -> String {
     let masked_both_max = all.iter().map(|o| o.masked_both_max).max().unwrap_or(0);
     let rule: usize = all.iter().map(|o| o.rule_mismatch).sum();
     let off_edge: usize = all.iter().map(|o| o.masked_off_edge.len()).sum();
+    let flat_masked: usize = all
+        .iter()
+        .filter(|o| o.e.mode == "flat")
+        .map(|o| o.masked)
+        .sum();
     writeln!(
         w,
         "\nAll {} images: {compared} pixels compared, {} identical, {one} differ by 1 level, the \
@@ -971,15 +977,20 @@ fn report_text(m: &Value) -> String {
     .unwrap();
     writeln!(
         w,
-        "Why the masked bound is {:.0}%: a pixel is masked only when its centre lies within \
-         rounding error of a triangle edge, where llvmpipe's fill rule and refshade's \
-         watertight ray-triangle test may pick different sides. That is rare for generic edges \
-         and at most one pixel per row for an edge running exactly through pixel centres; a \
-         few hundred edges on 10,000-20,000 covered pixels stay far below the bound. The same \
-         pixels are masked in every mode of a scene (coverage does not depend on shading). Of \
-         the masked pixels, {masked_both} are covered by both renderers (a different triangle, \
-         or the other object at a silhouette); their colours differ by up to {masked_both_max} \
-         levels, which is not compared: they are different surfaces.\n",
+        "Why the masked bound is {:.0}%: the masked pixels are OpenGL's. \
+         `python3 tests/opengl/edge_distances.py` compares render.py's ids with a float64 \
+         pixel-centre ray cast of the flat renders. When this text was written it found 31 \
+         such pixels (this report masks {flat_masked} in its flat rows), at every one of them \
+         refshade's hit equals the float64 cast, and every one lies within 0.0014 pixel of a \
+         triangle edge. That fits llvmpipe's fixed-point \
+         rasterizer (8 sub-pixel bits: vertices on a 1/256-pixel grid, edges moved by at most \
+         ~0.003 pixel). The masked fraction is then about \
+         2 x 0.003 x the edge length per covered pixel, 3.4 / s for right triangles with legs of \
+         s pixels: about 1% for triangles of 2 square pixels, less for larger ones. The same pixels are \
+         masked in every mode of a scene (coverage does not depend on shading). Of the masked \
+         pixels, {masked_both} are covered by both renderers (a different triangle, or the \
+         other object at a silhouette); their colours differ by up to {masked_both_max} levels, \
+         which is not compared: they are different surfaces.\n",
         100.0 * MASKED_BOUND
     )
     .unwrap();
