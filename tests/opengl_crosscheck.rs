@@ -8,7 +8,8 @@
 //! as an UNORM framebuffer stores them (`output::rgba8`, `Encoding8::Linear`: round(255 x) of
 //! the clamped straight colour) and compared with the OpenGL image on every pixel whose centre
 //! both renderers see on the same triangle of the same object:
-//! - every channel of every compared pixel within `TOL` = 1 level;
+//! - every channel of every compared pixel within `TOL` = 1 level, and a 1-level difference
+//!   only where refshade's value is within `TIE_MARGIN` of the rounding threshold;
 //! - pixels where the ids differ (coverage decided differently at an edge) are masked; every
 //!   masked pixel must touch an id boundary, and at most `MASKED_BOUND` of the covered pixels
 //!   may be masked;
@@ -44,6 +45,11 @@ const TOL: i32 = 1;
 /// of 2 square pixels or more; the finest scene, sphere_fine, has ~3). Measured worst: 0.12%
 /// (results/opengl/README.md).
 const MASKED_BOUND: f64 = 0.01;
+
+/// A 1-level difference must come from rounding: refshade's 255 x within this many levels of
+/// the threshold between the two codes. OpenGL's float32 shading is within 2e-5 relative of
+/// float64 (tests/opengl/README.md), i.e. 0.005 levels at full scale; 0.05 leaves a factor 10.
+const TIE_MARGIN: f64 = 0.05;
 
 /// The clamp finding: pixels where clamp = "lit" and "output" differ by more than this...
 const CLAMP_VISIBLE: i32 = 10;
@@ -309,6 +315,8 @@ struct RsFrame {
     /// Channels where `rgba8(Linear)` (round half away from zero of the f64 product) and
     /// llvmpipe's rule give different codes.
     rule_mismatch: usize,
+    /// 255 x per channel of the straight colour before rounding (clamped to [0, 255]).
+    scaled: Vec<[f64; 4]>,
 }
 
 fn refshade_frame(e: &Entry) -> RsFrame {
@@ -341,8 +349,13 @@ fn refshade_frame(e: &Entry) -> RsFrame {
     .expect("render");
     let rgba = rgba8(&img, Encoding8::Linear);
     let mut rule_mismatch = 0;
+    let mut scaled = Vec::with_capacity(img.pixels.len());
     for (p, b) in img.pixels.iter().zip(rgba.chunks(4)) {
         let a = p[3];
+        scaled.push([0, 1, 2, 3].map(|c| {
+            let x = if c == 3 || a <= 0.0 { p[c] } else { p[c] / a };
+            255.0 * (x as f64).clamp(0.0, 1.0)
+        }));
         for c in 0..3 {
             let straight = if a > 0.0 { p[c] / a } else { 0.0 };
             rule_mismatch += (llvmpipe_unorm8(straight) != b[c]) as usize;
@@ -363,6 +376,7 @@ fn refshade_frame(e: &Entry) -> RsFrame {
             ids,
         },
         rule_mismatch,
+        scaled,
     }
 }
 
@@ -399,6 +413,9 @@ struct Outcome {
     over: Vec<String>,
     n_over: usize,
     rule_mismatch: usize,
+    /// Over the channels that differ by 1 level: the largest distance, in levels, of refshade's
+    /// 255 x from the rounding threshold between the two codes (k + 0.5).
+    one_level_margin: f64,
 }
 
 fn max_channel_diff(a: [u8; 4], b: [u8; 4]) -> i32 {
@@ -412,6 +429,7 @@ fn compare(e: Entry, gl: Frame, rs: RsFrame) -> Outcome {
     let RsFrame {
         frame: rs,
         rule_mismatch,
+        scaled,
     } = rs;
     assert_eq!(
         (gl.w, gl.h),
@@ -439,6 +457,7 @@ fn compare(e: Entry, gl: Frame, rs: RsFrame) -> Outcome {
         over: Vec::new(),
         n_over: 0,
         rule_mismatch,
+        one_level_margin: 0.0,
         e,
         gl,
         rs,
@@ -459,6 +478,13 @@ fn compare(e: Entry, gl: Frame, rs: RsFrame) -> Outcome {
                 let d = max_channel_diff(gp, rp);
                 o.compared += 1;
                 o.hist[d.min(2) as usize] += 1;
+                for c in 0..4 {
+                    if (gp[c] as i32 - rp[c] as i32).abs() == 1 {
+                        let k = gp[c].min(rp[c]) as f64;
+                        let m = (scaled[i][c] - (k + 0.5)).abs();
+                        o.one_level_margin = o.one_level_margin.max(m);
+                    }
+                }
                 o.max_diff = o.max_diff.max(d);
                 if d > TOL {
                     o.n_over += 1;
@@ -573,6 +599,19 @@ fn every_opengl_reference_matches_within_one_level() {
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn one_level_differences_are_rounding_near_ties() {
+    for o in outcomes() {
+        assert!(
+            o.one_level_margin <= TIE_MARGIN,
+            "{}: a channel differs by 1 level with refshade's 255 x {:.4} levels from the \
+             rounding threshold: a real shading difference, not rounding",
+            o.e.name,
+            o.one_level_margin
+        );
+    }
 }
 
 #[test]
@@ -956,6 +995,7 @@ fn report_text(m: &Value) -> String {
     let masked_both: usize = all.iter().map(|o| o.masked_both).sum();
     let masked_both_max = all.iter().map(|o| o.masked_both_max).max().unwrap_or(0);
     let rule: usize = all.iter().map(|o| o.rule_mismatch).sum();
+    let margin = all.iter().map(|o| o.one_level_margin).fold(0.0, f64::max);
     let off_edge: usize = all.iter().map(|o| o.masked_off_edge.len()).sum();
     let flat_masked: usize = all
         .iter()
@@ -992,6 +1032,15 @@ fn report_text(m: &Value) -> String {
          other object at a silhouette); their colours differ by up to {masked_both_max} levels, \
          which is not compared: they are different surfaces.\n",
         100.0 * MASKED_BOUND
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "The 1-level differences are rounding near-ties, not shading differences: on every \
+         channel that differs by 1, refshade's value 255 x lies within {margin:.4} levels of the \
+         threshold k + 0.5 between the two codes (asserted: at most {TIE_MARGIN}), so a \
+         relative difference of ~1e-5 between float32 and f64 evaluation decides the \
+         rounding.\n"
     )
     .unwrap();
     writeln!(
