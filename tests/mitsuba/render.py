@@ -356,8 +356,11 @@ def _disk(m):
     return to_world, np.array([c[:3] for c in corners])
 
 
-def build_scene(doc, spp, sampler, seed):
-    """mi.Scene for the resolved scene doc; raises BridgeError for what Mitsuba cannot express."""
+def build_scene(doc, spp, sampler, seed, moments=False):
+    """mi.Scene for the resolved scene doc; raises BridgeError for what Mitsuba cannot express.
+
+    moments: gl_direct also returns each sample's squared colour and alpha as AOVs, so the film
+    holds the per-pixel mean of the squares (the second moments; see render_moments)."""
     mi = init_mitsuba()
     _check_keys(doc, '', '')
     cam = _get(doc, 'camera', 'scene')
@@ -506,16 +509,13 @@ def build_scene(doc, spp, sampler, seed):
                  'component_format': 'float32', 'rfilter': {'type': 'box'}},
         'sampler': sampler_dict,
     })
-    scene = {
-        'type': 'scene',
-        'integrator': {'type': 'gl_direct',
-                       'global_ambient': mi.ScalarVector3d(global_ambient),
-                       'background': mi.ScalarVector3d(background[:3]),
-                       'background_alpha': background[3], 'shadows': shadows,
-                       'back_faces': back_faces, 'translucent': translucent,
-                       'max_depth': max_depth},
-        'sensor': sensor,
-    }
+    integrator = {'type': 'gl_direct',
+                  'global_ambient': mi.ScalarVector3d(global_ambient),
+                  'background': mi.ScalarVector3d(background[:3]),
+                  'background_alpha': background[3], 'shadows': shadows,
+                  'back_faces': back_faces, 'translucent': translucent,
+                  'max_depth': max_depth, 'moments': moments}
+    scene = {'type': 'scene', 'integrator': integrator, 'sensor': sensor}
     scene.update(shapes)
     scene.update(emitters)
     return mi.load_dict(scene)
@@ -539,6 +539,17 @@ def render(doc, spp, sampler, seed):
     # Film channels: R, G, B, A (coverage), glA (refshade's alpha, the integrator's AOV).
     rgba = np.concatenate([image[..., :3], image[..., 4:5]], axis=-1)
     return np.ascontiguousarray(rgba), image[..., 3].copy()
+
+
+def render_moments(doc, spp, sampler, seed):
+    """Render doc with the squares as AOVs; returns (mean, mean of squares), each premultiplied
+    RGBA float32 (H, W, 4) averaged over the pixel's samples by the box filter."""
+    mi = init_mitsuba()
+    scene = build_scene(doc, spp, sampler, seed, moments=True)
+    image = np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)
+    # Film channels: R, G, B, A (coverage), glA, sq.R, sq.G, sq.B, sq.A (gl_direct's AOVs).
+    mean = np.concatenate([image[..., :3], image[..., 4:5]], axis=-1)
+    return np.ascontiguousarray(mean), np.ascontiguousarray(image[..., 5:9])
 
 
 def write_exr(path, rgba, metadata):

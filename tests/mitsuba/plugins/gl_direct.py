@@ -35,6 +35,10 @@ Parameters:
                           surface (the same result for opaque scenes, in straight-line code)
                                                                             false
   max_depth       int     most surfaces composited along a camera ray       64
+  moments         bool    also return the squares of the sample's colour and alpha as the
+                          AOVs sq.R, sq.G, sq.B, sq.A: with the box filter the film averages
+                          them into the pixel's second moments (for variance estimates)
+                                                                            false
 
 The alpha is returned as the AOV `glA`; the film's own A channel is Mitsuba's coverage (it sets
 it from the returned `valid`, here "the ray hit something").
@@ -73,6 +77,7 @@ class GLDirect(mi.SamplingIntegrator):
             raise ValueError(f'gl_direct: back_faces = {self.back_faces!r}')
         self.translucent = bool(props.get('translucent', False))
         self.max_depth = int(props.get('max_depth', 64))
+        self.moments = bool(props.get('moments', False))
         if self.max_depth < 1:
             raise ValueError('gl_direct: max_depth must be at least 1')
 
@@ -181,10 +186,13 @@ class GLDirect(mi.SamplingIntegrator):
         b_a = self.background_alpha
         colour = colour + transmittance * b_a * mi.Color3f(self.background)
         alpha = 1.0 - transmittance + transmittance * b_a
+        if self.moments:
+            return colour, hit, [alpha, colour.x * colour.x, colour.y * colour.y,
+                                 colour.z * colour.z, alpha * alpha]
         return colour, hit, [alpha]
 
     def aov_names(self):
-        return ['glA']
+        return ['glA', 'sq.R', 'sq.G', 'sq.B', 'sq.A'] if self.moments else ['glA']
 
     def to_string(self):
         return (f'GLDirect[shadows={self.shadows}, back_faces={self.back_faces}, '
