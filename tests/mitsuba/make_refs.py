@@ -1,0 +1,335 @@
+#!/usr/bin/env python3
+"""Make (or check) the committed Mitsuba reference renders of tests/mitsuba/refs/.
+
+    python3 tests/mitsuba/make_refs.py            # render every reference, write manifest.json
+    python3 tests/mitsuba/make_refs.py --check    # re-render into a temp dir, compare, exit 1
+                                                  # with a message if anything does not match
+
+Run it through make_refs.sh, which installs the environment (setup.sh) and builds refshade.
+
+For each scene of SCENES (tests/mitsuba/scenes/NAME.toml) it exports the resolved scene with
+`cargo run --release -- export` and renders, with Mitsuba 3.9.1 llvm_ad_rgb and the gl_direct
+plugins (render.py), a box filter and a float32 film:
+
+- NAME.grid4.exr: deterministic. Mitsuba's `stratified` sampler with jitter off, 4 x 4 cell
+  centres per pixel (the points of refshade's `grid` sampler at spp 16), RGBA.
+- NAME.independent.seedS.exr for S in STAT_SEEDS: statistical. The `independent` sampler,
+  STAT_SPP samples per pixel, channels R G B A (the pixel mean) and sq.R sq.G sq.B sq.A (the
+  pixel mean of the samples' squares, for the variance).
+
+manifest.json records, per file, the scene file, Mitsuba and Dr.Jit versions, variant,
+sampler, sample count, seed and the file's sha256, plus the sha256 of the scene file and of its
+export (the exact input Mitsuba rendered). tests/mitsuba_crosscheck.rs reads it.
+
+--check proves the committed files came from this Mitsuba set-up: it verifies every checksum,
+re-exports each scene (the export must be byte-identical to the one recorded: otherwise the
+scene or refshade's export changed and the references must be remade), re-renders every
+reference into a temporary directory and compares:
+
+- deterministic: the same sample positions and seed, so only the order of Mitsuba's float32
+  film accumulation (atomic adds) can differ: |fresh - committed| <= n^2 2^-24 max(|fresh|,
+  |committed|) per channel (the error bound of a float32 sum of n^2 positive terms).
+- statistical: the same seed; a fresh render normally reproduces the committed one to the same
+  rounding, but the criterion is the noise bound: the per-pixel two-sample z-test of
+  zscore() (pooled variance of both renders' samples, float32 rounding floors) with a
+  Bonferroni-corrected family-wise significance of ALPHA over all pixel-channels, so a different CPU whose LLVM code draws other
+  samples still passes while a render of anything else fails.
+"""
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+import render as bridge  # noqa: E402
+
+REFS = os.path.join(HERE, 'refs')
+MANIFEST = os.path.join(REFS, 'manifest.json')
+SCENES = ['diffuse_point', 'diffuse_directional', 'blinn_shininess', 'phong_shininess',
+          'faceted', 'smooth_coarse', 'camera_ortho', 'camera_perspective', 'spot', 'shadows',
+          'analytic_vs_tess', 'multi_light']
+GRID_N = 4
+STAT_SPP = 256
+STAT_SEEDS = (1, 2)
+ALPHA = 0.01
+U = 2.0 ** -24          # float32 unit roundoff
+MEAN_CHANNELS = ['R', 'G', 'B', 'A']
+SQUARE_CHANNELS = ['sq.R', 'sq.G', 'sq.B', 'sq.A']
+
+
+def sha256(path):
+    h = hashlib.sha256()
+    with open(path, 'rb') as f:
+        for block in iter(lambda: f.read(1 << 20), b''):
+            h.update(block)
+    return h.hexdigest()
+
+
+def rel(path):
+    return os.path.relpath(path, ROOT)
+
+
+def export(name, out_dir):
+    """Exports scenes/NAME.toml with cargo run --release; returns the JSON path."""
+    scene = f'tests/mitsuba/scenes/{name}.toml'
+    out = os.path.join(out_dir, f'{name}.json')
+    subprocess.run(['cargo', 'run', '--release', '--quiet', '--', 'export', scene, '-o', out],
+                   cwd=ROOT, check=True)
+    return scene, out
+
+
+def write_exr(path, channels, names, metadata):
+    mi = bridge.init_mitsuba()
+    data = np.ascontiguousarray(np.concatenate(channels, axis=-1).astype(np.float32))
+    bitmap = mi.Bitmap(data, mi.Bitmap.PixelFormat.MultiChannel, names)
+    for key, value in metadata.items():
+        bitmap.metadata()[key] = str(value)
+    bitmap.write(path)
+
+
+def read_exr(path):
+    mi = bridge.init_mitsuba()
+    bitmap = mi.Bitmap(path)
+    names = [bitmap.struct_()[i].name for i in range(bitmap.channel_count())]
+    data = np.array(bitmap, dtype=np.float64)
+    return {n: data[..., i] for i, n in enumerate(names)}
+
+
+def z_critical(tests, alpha=ALPHA):
+    """|z| above which a two-sided normal test rejects at alpha / tests (Bonferroni)."""
+    target = alpha / tests
+    lo, hi = 0.0, 40.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if math.erfc(mid / math.sqrt(2.0)) > target:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def zscore(mean_a, sq_a, n_a, mean_b, sq_b, n_b, f32_sums):
+    """Per-pixel-channel |z| of the difference of two renders' pixel means (n_a and n_b
+    samples; means of the samples and of their squares given).
+
+    The variance is the pooled sample variance of all n_a + n_b samples: both renders estimate
+    the same pixel integral under the null hypothesis, and a pixel where only one render saw a
+    rare event (an edge crossed by few samples) then gets that event's variance in both terms.
+    Rounding floors: each render summed f32_sums float32 terms per pixel (Mitsuba's film), so
+    each mean may be off by f32_sums 2^-24 |mean| (tau, added to the standard error) and each
+    mean of squares by f32_sums 2^-24 sq, which the variance inherits about threefold (the
+    second moment and the squared mean); without that floor a flat pixel, whose true variance
+    is below float32 resolution, would give 0 / 0."""
+    n = n_a + n_b
+    grand = (n_a * mean_a + n_b * mean_b) / n
+    second = (n_a * sq_a + n_b * sq_b) / n
+    var = np.maximum(second - grand * grand, 0.0) * n / (n - 1)
+    var += 3.0 * f32_sums * U * np.maximum(sq_a, sq_b)
+    tau = f32_sums * U * np.maximum(np.abs(mean_a), np.abs(mean_b))
+    se = np.sqrt(var * (1.0 / n_a + 1.0 / n_b) + tau * tau)
+    d = np.abs(mean_a - mean_b)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(se > 0, d / se, np.where(d > 0, np.inf, 0.0))
+
+
+def render_deterministic(doc):
+    mean, _ = bridge.render(doc, GRID_N * GRID_N, 'stratified_grid', 0)
+    return mean
+
+
+def render_statistical(doc, seed):
+    return bridge.render_moments(doc, STAT_SPP, 'independent', seed)
+
+
+def metadata(scene, sampler, spp, seed):
+    return {'refshade_source': scene, 'mitsuba_version': bridge_versions()['mitsuba'],
+            'mitsuba_variant': bridge.VARIANT, 'mitsuba_integrator': 'gl_direct',
+            'mitsuba_sampler': sampler, 'spp': spp, 'seed': seed, 'rfilter': 'box'}
+
+
+def bridge_versions():
+    mi = bridge.init_mitsuba()
+    import drjit as dr
+    return {'mitsuba': mi.__version__, 'drjit': dr.__version__}
+
+
+def make(names):
+    os.makedirs(REFS, exist_ok=True)
+    versions = bridge_versions()
+    commit = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip()
+    entries = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            start = time.perf_counter()
+            scene, json_path = export(name, tmp)
+            doc = bridge.load_scene(json_path)
+            entry = {'name': name, 'scene': scene, 'scene_sha256': sha256(os.path.join(ROOT, scene)),
+                     'export_sha256': sha256(json_path),
+                     'width': doc['camera']['width'], 'height': doc['camera']['height']}
+            det_file = f'{name}.grid{GRID_N}.exr'
+            mean = render_deterministic(doc)
+            write_exr(os.path.join(REFS, det_file), [mean], MEAN_CHANNELS,
+                      metadata(scene, f'stratified (jitter=false, {GRID_N}x{GRID_N})',
+                               GRID_N * GRID_N, 0))
+            entry['deterministic'] = {
+                'file': det_file, 'mitsuba': versions['mitsuba'], 'variant': bridge.VARIANT,
+                'sampler': 'stratified', 'jitter': False, 'grid_n': GRID_N,
+                'spp': GRID_N * GRID_N, 'seed': 0, 'channels': MEAN_CHANNELS,
+                'sha256': sha256(os.path.join(REFS, det_file))}
+            entry['statistical'] = []
+            stats = []
+            for seed in STAT_SEEDS:
+                stat_file = f'{name}.independent.seed{seed}.exr'
+                mean, sq = render_statistical(doc, seed)
+                stats.append((mean, sq))
+                write_exr(os.path.join(REFS, stat_file), [mean, sq], MEAN_CHANNELS + SQUARE_CHANNELS,
+                          metadata(scene, 'independent', STAT_SPP, seed))
+                entry['statistical'].append({
+                    'file': stat_file, 'mitsuba': versions['mitsuba'], 'variant': bridge.VARIANT,
+                    'sampler': 'independent', 'spp': STAT_SPP, 'seed': seed,
+                    'channels': MEAN_CHANNELS + SQUARE_CHANNELS,
+                    'sha256': sha256(os.path.join(REFS, stat_file))})
+            (m1, s1), (m2, s2) = stats
+            z = zscore(m1, s1, STAT_SPP, m2, s2, STAT_SPP, STAT_SPP)
+            zc = z_critical(z.size)
+            print(f'{name}: {time.perf_counter() - start:.1f} s; Mitsuba seed {STAT_SEEDS[0]} vs '
+                  f'{STAT_SEEDS[1]}: max |z| {z.max():.2f} (Bonferroni critical {zc:.2f}), '
+                  f'{int((z > zc).sum())} pixel-channels beyond')
+            entries.append(entry)
+    manifest = {
+        'format': 'refshade-mitsuba-references', 'version': 1,
+        'generated_by': 'tests/mitsuba/make_refs.sh',
+        'mitsuba': versions['mitsuba'], 'drjit': versions['drjit'], 'variant': bridge.VARIANT,
+        'integrator': 'gl_direct (tests/mitsuba/plugins)', 'rfilter': 'box',
+        'film': 'hdrfilm, float32, premultiplied RGBA (render.py)',
+        'refshade_commit': commit,
+        'scenes': entries,
+    }
+    with open(MANIFEST, 'w') as f:
+        json.dump(manifest, f, indent=1)
+        f.write('\n')
+    print(f'wrote {rel(MANIFEST)} ({len(entries)} scenes)')
+
+
+def check():
+    failures = []
+
+    def fail(msg):
+        failures.append(msg)
+        print('FAIL ' + msg)
+
+    if not os.path.exists(MANIFEST):
+        print(f'make_refs.py --check: {rel(MANIFEST)} is missing; run tests/mitsuba/make_refs.sh')
+        return 1
+    with open(MANIFEST) as f:
+        manifest = json.load(f)
+    versions = bridge_versions()
+    for key in ('mitsuba', 'drjit'):
+        if manifest.get(key) != versions[key]:
+            fail(f'manifest: made with {key} {manifest.get(key)}, this environment has '
+                 f'{versions[key]} (tests/mitsuba/requirements.txt)')
+    if manifest.get('variant') != bridge.VARIANT:
+        fail(f'manifest: variant {manifest.get("variant")}, render.py uses {bridge.VARIANT}')
+    listed = [e['name'] for e in manifest['scenes']]
+    if listed != SCENES:
+        fail(f'manifest lists {listed}, make_refs.py has {SCENES}: rerun make_refs.sh')
+    with tempfile.TemporaryDirectory() as tmp:
+        for entry in manifest['scenes']:
+            name = entry['name']
+            start = time.perf_counter()
+            files = [entry['deterministic']] + entry['statistical']
+            bad = False
+            for ref in files:
+                path = os.path.join(REFS, ref['file'])
+                if not os.path.exists(path):
+                    fail(f'{name}: {rel(path)} is missing')
+                    bad = True
+                elif sha256(path) != ref['sha256']:
+                    fail(f'{name}: {rel(path)}: sha256 {sha256(path)} differs from the '
+                         f'manifest\'s {ref["sha256"]}: the file was changed after it was made')
+                    bad = True
+            if sha256(os.path.join(ROOT, entry['scene'])) != entry['scene_sha256']:
+                fail(f'{name}: {entry["scene"]} changed since the references were made; rerun '
+                     'tests/mitsuba/make_refs.sh')
+                bad = True
+            scene, json_path = export(name, tmp)
+            if sha256(json_path) != entry['export_sha256']:
+                fail(f'{name}: `refshade export {scene}` now writes a different resolved scene '
+                     'than the one the references were rendered from (the scene or refshade\'s '
+                     'export changed); rerun tests/mitsuba/make_refs.sh')
+                bad = True
+            if bad:
+                continue
+            doc = bridge.load_scene(json_path)
+
+            det = entry['deterministic']
+            old = read_exr(os.path.join(REFS, det['file']))
+            fresh = render_deterministic(doc)
+            worst = 0.0
+            identical = True
+            for c, ch in enumerate(MEAN_CHANNELS):
+                a, b = fresh[..., c].astype(np.float64), old[ch]
+                identical &= bool(np.array_equal(a, b))
+                bound = det['spp'] * U * np.maximum(np.abs(a), np.abs(b))
+                with np.errstate(divide='ignore', invalid='ignore'):
+                    ratio = np.where(bound > 0, np.abs(a - b) / bound, np.where(a == b, 0.0, np.inf))
+                worst = max(worst, float(ratio.max()))
+            det_msg = 'bit-identical' if identical else f'max |diff| / bound {worst:.3g}'
+            if worst > 1.0:
+                fail(f'{name}: {det["file"]}: a fresh render differs by {worst:.3g} x the float32 '
+                     f'summation bound n^2 2^-24 |value|: the committed file is not this '
+                     'Mitsuba\'s render of this scene')
+
+            stat_msgs = []
+            for ref in entry['statistical']:
+                old = read_exr(os.path.join(REFS, ref['file']))
+                mean, sq = render_statistical(doc, ref['seed'])
+                old_mean = np.stack([old[ch] for ch in MEAN_CHANNELS], axis=-1)
+                old_sq = np.stack([old[ch] for ch in SQUARE_CHANNELS], axis=-1)
+                n = ref['spp']
+                z = zscore(mean.astype(np.float64), sq.astype(np.float64), n, old_mean, old_sq, n, n)
+                zc = z_critical(z.size)
+                beyond = int((z > zc).sum())
+                same = bool(np.array_equal(mean, old_mean.astype(np.float32))
+                            and np.array_equal(sq, old_sq.astype(np.float32)))
+                stat_msgs.append(f'seed {ref["seed"]}: ' + ('bit-identical' if same else
+                                 f'max |z| {z.max():.2f} (critical {zc:.2f})'))
+                if beyond:
+                    fail(f'{name}: {ref["file"]}: {beyond} pixel-channels of a fresh render at '
+                         f'seed {ref["seed"]} differ beyond the Bonferroni noise bound '
+                         f'|z| > {zc:.2f} (max {z.max():.3g}): the committed file is not '
+                         'this Mitsuba\'s render of this scene')
+            print(f'{name}: {time.perf_counter() - start:.1f} s; deterministic {det_msg}; '
+                  + '; '.join(stat_msgs))
+    if failures:
+        print(f'\nmake_refs.py --check: {len(failures)} failure(s); the committed references in '
+              f'{rel(REFS)} do not match fresh Mitsuba renders (see above)')
+        return 1
+    print(f'make_refs.py --check: all {len(manifest["scenes"])} scenes match fresh Mitsuba renders')
+    return 0
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--check', action='store_true',
+                        help='re-render into a temp dir and compare with the committed files')
+    args = parser.parse_args()
+    if args.check:
+        return check()
+    make(SCENES)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
