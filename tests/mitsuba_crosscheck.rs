@@ -6,12 +6,17 @@
 //!
 //! Deterministic. Mitsuba's `stratified` sampler with jitter off puts its 4 x 4 samples at the
 //! cell centres, the points of refshade's `grid` sampler at spp 16, so the images differ only
-//! by rounding. The bound per pixel (channel value c, the pixel's largest channel |c|max):
+//! by rounding. The bound per pixel and channel (|c|max the pixel's largest colour channel in
+//! Mitsuba's image):
 //!
 //! ```text
-//!   |refshade - Mitsuba| <= (n^2 + 16) u |c|max + delta [(1 + e) Ld + (1 + e + s) Ls]
+//!   |refshade - Mitsuba| <= (n^2 + 16) u |c|max + delta [e La ka + (1 + e) Ld kd + (1 + e + s) Ls ks]
 //!   delta = (16 + 4 kappa) u,   u = 2^-24
 //! ```
+//!
+//! where kappa, s, ka, kd and ks are the largest over the surfaces the pixel's n x n grid
+//! samples hit (refshade::render::first_surface), La, Ld, Ls the sums over the lights of
+//! att_max times the largest channel of the light's Ia, Id, Is, and e the largest spot exponent.
 //!
 //! - (n^2 + 16) u |c|max: Mitsuba sums the n^2 samples of a pixel in float32 (at most
 //!   (n^2 - 1) u relative for positive terms) and both renderers store float32 (u/2); the
@@ -23,14 +28,12 @@
 //!   float32 barycentrics whose absolute error is about u D / h (D the distance of the triangle
 //!   from the ray origin, h its smallest altitude) and the interpolated normal moves by dn per
 //!   unit of barycentric (dn the largest difference of the triangle's vertex normals): kappa =
-//!   max over the scene's Phong-shaded triangles of D dn / h, counted 4 times (measured: the
-//!   worst pixel of smooth_coarse, on its kappa = 990 triangle, is off by 1.1 kappa u in n.l).
-//!   Analytic shapes and faceted meshes have kappa = 0.
-//! - The diffuse term kd Id max(n.l, 0) att spot moves by delta Ld, Ld = sum over lights of
-//!   max(Id) att_max times the largest kd; the spot's x^e amplifies delta by e (the largest
-//!   spot exponent); the specular x^s by s (the largest shininess: |d x^s| <= s delta for x in
-//!   [0, 1]), on Ls = sum of max(Is) att_max times the largest ks. att_max = 1 / a (every
-//!   cross-check light has a > 0).
+//!   D dn / h of the triangle hit, counted 4 times (measured: the worst pixel of smooth_coarse,
+//!   at 1 spp on its kappa = 990 sliver triangle, is off by 1.1 kappa u in n.l). Analytic
+//!   shapes and faceted meshes have kappa = 0.
+//! - The diffuse term kd Id max(n.l, 0) att spot moves by delta Ld kd; the spot's x^e amplifies
+//!   delta by e (also on the ambient term ka Ia att spot); the specular x^s by s (|d x^s| <=
+//!   s delta for x in [0, 1]). att_max = 1 / a (every cross-check light has a > 0).
 //!
 //! Samples within that rounding of an edge (an Embree ray slipping through a shared edge, an
 //! f32 sphere silhouette), of a shadow boundary (Mitsuba offsets shadow rays by 8.9e-5 (1 +
@@ -48,6 +51,9 @@
 //! The test fails if any of the W x H x 4 pixel-channels has |z| above the critical value of
 //! a two-sided normal test at ALPHA / (W H 4): a 1 % chance of a false failure per scene. The
 //! same test between Mitsuba's two seeds must pass as well (the noise model's calibration).
+//! With the pooled variance |z| cannot exceed sqrt(n_r + n_m) = 24 however large the
+//! difference (the difference inflates the pooled variance): a conservative test, still far
+//! above the critical value of about 5.2 for a wrong image.
 //!
 //! `REFSHADE_WRITE_REPORT=1 cargo test --release --test mitsuba_crosscheck` also writes
 //! results/mitsuba/NAME.png (refshade | Mitsuba | deterministic error | statistical z) and the
@@ -84,30 +90,50 @@ const ALPHA: f64 = 0.01;
 /// A bound of a few pixels (of 10^4) leaves room for samples within rounding of an edge; every
 /// deliberate break of refshade tried (README) moved hundreds.
 const POLICY: &[(&str, usize, &str)] = &[
-    ("diffuse_point", 4, "floor/sphere/box silhouettes"),
-    ("diffuse_directional", 4, "torus and sphere silhouettes"),
-    ("blinn_shininess", 4, "sphere silhouettes"),
-    ("phong_shininess", 4, "sphere silhouettes"),
-    ("faceted", 4, "shared edges of the coarse meshes"),
+    ("diffuse_point", 4, "none seen; room for silhouette samples"),
+    (
+        "diffuse_directional",
+        4,
+        "none seen; room for silhouette samples",
+    ),
+    (
+        "blinn_shininess",
+        4,
+        "none seen; room for silhouette samples",
+    ),
+    (
+        "phong_shininess",
+        4,
+        "none seen; room for silhouette samples",
+    ),
+    ("faceted", 4, "none seen; room for samples on shared edges"),
     (
         "smooth_coarse",
-        6,
-        "shared edges of the teapot (Embree is not watertight)",
+        4,
+        "none seen; room for samples on shared edges",
     ),
-    ("camera_ortho", 4, "silhouettes"),
-    ("camera_perspective", 4, "silhouettes"),
+    ("camera_ortho", 4, "none seen; room for silhouette samples"),
     (
-        "spot",
-        6,
-        "the cone's edge on the floor (f32 vs f64 cosine)",
+        "camera_perspective",
+        4,
+        "none seen; room for silhouette samples",
     ),
+    ("spot", 4, "none seen; room for samples on the cone's edge"),
     (
         "shadows",
-        12,
-        "shadow boundaries (different shadow-ray offsets)",
+        8,
+        "3 seen: one sample each whose shadow ray grazes the ball or the crate within 3e-5",
     ),
-    ("analytic_vs_tess", 4, "silhouettes"),
-    ("multi_light", 8, "the spot cone's edge"),
+    (
+        "analytic_vs_tess",
+        4,
+        "none seen; room for silhouette samples",
+    ),
+    (
+        "multi_light",
+        4,
+        "none seen; room for samples on the cone's edge",
+    ),
 ];
 
 fn opts() -> RenderOptions {
@@ -723,7 +749,8 @@ fn tonemap(px: &[[f64; 4]], scale: f64) -> Vec<[u8; 3]> {
 }
 
 /// |diff| / bound (or |z| / z_crit) as a colour: 0 black; within the bound (r <= 1) a blue ramp
-/// over log10 r in [-4, 0]; beyond it red (r just above 1) to yellow (r >= 100).
+/// over log10 r in [-4, 0]; beyond it red (r just above 1) to yellow (r >= 100), and the pixel
+/// ringed by a square of that colour.
 fn heat(r: f64) -> [u8; 3] {
     if r <= 0.0 {
         return [0, 0, 0];
@@ -763,6 +790,28 @@ fn write_png(o: &Outcome, dir: &Path) {
                 let p = panel[(y / zoom) * w + x / zoom];
                 let o = (y * width + k * (pw + gap) + x) * 3;
                 buf[o..o + 3].copy_from_slice(&p);
+            }
+        }
+    }
+    // Ring every pixel beyond its bound, so single pixels show at this size.
+    for (k, ratios) in [(2, &img.det_ratio), (3, &img.z_ratio)] {
+        for (i, &r) in ratios.iter().enumerate() {
+            if r <= 1.0 {
+                continue;
+            }
+            let (cx, cy) = (
+                (i % w * zoom + zoom / 2) as i64,
+                (i / w * zoom + zoom / 2) as i64,
+            );
+            for dy in -5i64..=5 {
+                for dx in -5i64..=5 {
+                    let (x, y) = (cx + dx, cy + dy);
+                    let ring = dx.abs().max(dy.abs()) >= 4;
+                    if ring && x >= 0 && y >= 0 && (x as usize) < pw && (y as usize) < height {
+                        let o = (y as usize * width + k * (pw + gap) + x as usize) * 3;
+                        buf[o..o + 3].copy_from_slice(&heat(r));
+                    }
+                }
             }
         }
     }

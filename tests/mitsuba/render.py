@@ -35,8 +35,8 @@ Conventions, each matched to refshade's (tests/bridge/README.md):
   front to back by their diffuse alpha over the background (plugins/gl_direct.py), alpha =
   1 - T + T b_a, averaged over the samples. With opaque materials and background alpha 0 that
   alpha is the coverage, equal to Mitsuba's own A channel (returned by render() as well).
-- render.max_depth (optional; refshade's default 64, which it does not export): the most
-  surfaces a camera ray composites through translucent materials.
+- render.max_depth (refshade's default 64 when an older export lacks it): the most surfaces a
+  camera ray composites through translucent materials.
 - Radiometry and sidedness: see plugins/gl_material.py (no 1/pi, no pi, GL's two-sidedness).
 - Shapes: "mesh" -> an in-memory Mitsuba mesh in world space; "phong" shading uses the JSON's
   vertex normals (set explicitly, so Mitsuba does not recompute them), "faceted" sets
@@ -63,7 +63,7 @@ SAMPLERS = ('stratified_grid', 'independent')
 # Half-size of the rectangle standing in for an unbounded plane, in units of the eye's
 # distance to the plane (see unbounded_plane_rectangle).
 PLANE_HALF_SIZE_PER_EYE_HEIGHT = 1e6
-# refshade's render.max_depth default (src/scene.rs DEFAULT_MAX_DEPTH); the export omits it.
+# refshade's render.max_depth default (src/scene.rs DEFAULT_MAX_DEPTH), for exports without the key.
 REFSHADE_DEFAULT_MAX_DEPTH = 64
 
 
