@@ -311,6 +311,8 @@ struct Bound {
 /// materials with a specular colour) and ka, kd, ks channels over its n x n grid samples.
 #[derive(Clone, Copy, Debug, Default)]
 struct PixelHits {
+    /// Some sample hit a surface.
+    hit: bool,
     kappa: f64,
     s: f64,
     ka: f64,
@@ -394,6 +396,7 @@ fn pixel_hits(scene: &Scene, grid_n: u32) -> Vec<PixelHits> {
                 };
                 let obj = &scene.objects[s.object as usize];
                 let m = &scene.materials[scene.material_for(obj, s.front)];
+                h.hit = true;
                 if obj.shading == ShadingMode::Phong
                     && let Some(c) = &s.corners
                 {
@@ -541,7 +544,7 @@ struct Outcome {
     kappa: f64,
     shininess: f64,
     spot_exponent: f64,
-    /// Median and largest per-pixel bound.
+    /// Median and largest per-pixel bound over the pixels that show a surface.
     tol_median: f64,
     tol_max: f64,
     det_max_abs: f64,
@@ -635,8 +638,15 @@ fn check_scene(r: &SceneRefs, allowed: usize, keep_images: bool) -> Outcome {
     }
     rels.sort_by(f64::total_cmp);
     let q999 = rels[((rels.len() as f64 * 0.999) as usize).min(rels.len() - 1)];
-    let mut sorted_tols = tols.clone();
+    // The bound's spread over the pixels that show a surface (the background's is rounding only).
+    let mut sorted_tols: Vec<f64> = (0..w * h)
+        .filter(|&i| hits[i].hit)
+        .map(|i| tols[i])
+        .collect();
     sorted_tols.sort_by(f64::total_cmp);
+    if sorted_tols.is_empty() {
+        sorted_tols.push(0.0);
+    }
     if beyond.len() > allowed {
         let mut msg = format!(
             "{}: deterministic: {} pixels differ from Mitsuba beyond the float rounding bound \
@@ -830,7 +840,7 @@ fn write_png(o: &Outcome, dir: &Path) {
 fn metrics_table(outcomes: &[Outcome]) -> String {
     let mut t = String::new();
     t.push_str(
-        "| scene | size | s, e, kappa (max) | bound: median, max | max abs diff | max rel diff | \
+        "| scene | size | s, e, kappa (max) | bound on surfaces: median, max | max abs diff | max rel diff | \
          99.9 % rel | worst inlier diff / bound | pixels beyond (allowed) | max z (critical) | \
          z fails | Mitsuba seed 1 vs 2: max z | verdict |\n",
     );

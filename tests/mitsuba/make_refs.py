@@ -24,16 +24,19 @@ export (the exact input Mitsuba rendered). tests/mitsuba_crosscheck.rs reads it.
 --check proves the committed files came from this Mitsuba set-up: it verifies every checksum,
 re-exports each scene (the export must be byte-identical to the one recorded: otherwise the
 scene or refshade's export changed and the references must be remade), re-renders every
-reference into a temporary directory and compares:
+reference (in memory; the exports go to a temporary directory, refs/ is never written) and
+compares:
 
-- deterministic: the same sample positions and seed, so only the order of Mitsuba's float32
-  film accumulation (atomic adds) can differ: |fresh - committed| <= n^2 2^-24 max(|fresh|,
-  |committed|) per channel (the error bound of a float32 sum of n^2 positive terms).
-- statistical: the same seed; a fresh render normally reproduces the committed one to the same
-  rounding, but the criterion is the noise bound: the per-pixel two-sample z-test of
+- every reference is rendered again with the same sampler, sample count and seed, so only the
+  order of Mitsuba's float32 film accumulation (atomic adds) can differ: per channel
+  |fresh - committed| <= spp 2^-24 max(|fresh|, |committed|) (the error bound of a float32
+  sum of spp positive terms), in all but REPRODUCE_ALLOWED of the pixels (samples within
+  rounding of an edge, should another CPU's LLVM code round differently). On this machine the
+  fresh renders are bit-identical. This is what identifies the files as this Mitsuba's renders:
+  any other correct renderer's image would pass a statistical test.
+- statistical references must also pass the noise bound: the per-pixel two-sample z-test of
   zscore() (pooled variance of both renders' samples, float32 rounding floors) with a
-  Bonferroni-corrected family-wise significance of ALPHA over all pixel-channels, so a different CPU whose LLVM code draws other
-  samples still passes while a render of anything else fails.
+  Bonferroni-corrected family-wise significance of ALPHA over all pixel-channels.
 """
 
 import argparse
@@ -62,6 +65,10 @@ GRID_N = 4
 STAT_SPP = 256
 STAT_SEEDS = (1, 2)
 ALPHA = 0.01
+# --check: fraction of pixels of a fresh render allowed beyond the rounding bound of the
+# committed one (samples within rounding of an edge, should another CPU's LLVM code round
+# differently; on the machine that made them the renders are bit-identical).
+REPRODUCE_ALLOWED = 1e-3
 U = 2.0 ** -24          # float32 unit roundoff
 MEAN_CHANNELS = ['R', 'G', 'B', 'A']
 SQUARE_CHANNELS = ['sq.R', 'sq.G', 'sq.B', 'sq.A']
@@ -140,6 +147,21 @@ def zscore(mean_a, sq_a, n_a, mean_b, sq_b, n_b, f32_sums):
     d = np.abs(mean_a - mean_b)
     with np.errstate(divide='ignore', invalid='ignore'):
         return np.where(se > 0, d / se, np.where(d > 0, np.inf, 0.0))
+
+
+def reproduction(fresh, old, spp):
+    """(pixels beyond, largest ratio, bit-identical) of a fresh render against the committed
+    one with the same samples: per channel |fresh - old| <= spp 2^-24 max(|fresh|, |old|), the
+    error bound of a float32 sum of spp positive terms (Mitsuba's film accumulates atomically,
+    in no fixed order)."""
+    a, b = fresh.astype(np.float64), old.astype(np.float64)
+    bound = spp * U * np.maximum(np.abs(a), np.abs(b))
+    d = np.abs(a - b)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        ratio = np.where(d == 0, 0.0, np.where(bound > 0, d / bound, np.inf))
+    per_pixel = ratio.max(axis=-1)
+    return (int((per_pixel > 1.0).sum()), float(per_pixel.max()),
+            bool(np.array_equal(fresh.astype(np.float32), old.astype(np.float32))))
 
 
 def render_deterministic(doc):
@@ -276,20 +298,15 @@ def check():
             det = entry['deterministic']
             old = read_exr(os.path.join(REFS, det['file']))
             fresh = render_deterministic(doc)
-            worst = 0.0
-            identical = True
-            for c, ch in enumerate(MEAN_CHANNELS):
-                a, b = fresh[..., c].astype(np.float64), old[ch]
-                identical &= bool(np.array_equal(a, b))
-                bound = det['spp'] * U * np.maximum(np.abs(a), np.abs(b))
-                with np.errstate(divide='ignore', invalid='ignore'):
-                    ratio = np.where(bound > 0, np.abs(a - b) / bound, np.where(a == b, 0.0, np.inf))
-                worst = max(worst, float(ratio.max()))
-            det_msg = 'bit-identical' if identical else f'max |diff| / bound {worst:.3g}'
-            if worst > 1.0:
-                fail(f'{name}: {det["file"]}: a fresh render differs by {worst:.3g} x the float32 '
-                     f'summation bound n^2 2^-24 |value|: the committed file is not this '
-                     'Mitsuba\'s render of this scene')
+            old = np.stack([old[ch] for ch in MEAN_CHANNELS], axis=-1)
+            beyond, worst, identical = reproduction(fresh, old, det['spp'])
+            det_msg = 'bit-identical' if identical else (
+                f'{beyond} pixels beyond the rounding bound, max |diff| / bound {worst:.3g}')
+            if beyond > REPRODUCE_ALLOWED * fresh.shape[0] * fresh.shape[1]:
+                fail(f'{name}: {det["file"]}: {beyond} pixels of a fresh render differ from the '
+                     f'committed file by more than the float32 summation bound n^2 2^-24 |value| '
+                     f'(up to {worst:.3g} x): the committed file is not this Mitsuba\'s render '
+                     'of this scene')
 
             stat_msgs = []
             for ref in entry['statistical']:
@@ -298,18 +315,23 @@ def check():
                 old_mean = np.stack([old[ch] for ch in MEAN_CHANNELS], axis=-1)
                 old_sq = np.stack([old[ch] for ch in SQUARE_CHANNELS], axis=-1)
                 n = ref['spp']
+                beyond, worst, same = reproduction(np.concatenate([mean, sq], axis=-1),
+                                                   np.concatenate([old_mean, old_sq], axis=-1), n)
                 z = zscore(mean.astype(np.float64), sq.astype(np.float64), n, old_mean, old_sq, n, n)
                 zc = z_critical(z.size)
-                beyond = int((z > zc).sum())
-                same = bool(np.array_equal(mean, old_mean.astype(np.float32))
-                            and np.array_equal(sq, old_sq.astype(np.float32)))
+                z_beyond = int((z > zc).sum())
                 stat_msgs.append(f'seed {ref["seed"]}: ' + ('bit-identical' if same else
+                                 f'{beyond} pixels beyond the rounding bound (max {worst:.3g} x), '
                                  f'max |z| {z.max():.2f} (critical {zc:.2f})'))
-                if beyond:
-                    fail(f'{name}: {ref["file"]}: {beyond} pixel-channels of a fresh render at '
+                if beyond > REPRODUCE_ALLOWED * mean.shape[0] * mean.shape[1]:
+                    fail(f'{name}: {ref["file"]}: {beyond} pixels of a fresh render at the same '
+                         f'seed {ref["seed"]} differ from the committed file by more than the '
+                         f'float32 summation bound spp 2^-24 |value| (up to {worst:.3g} x): the '
+                         'committed file is not this Mitsuba\'s render of this scene')
+                if z_beyond:
+                    fail(f'{name}: {ref["file"]}: {z_beyond} pixel-channels of a fresh render at '
                          f'seed {ref["seed"]} differ beyond the Bonferroni noise bound '
-                         f'|z| > {zc:.2f} (max {z.max():.3g}): the committed file is not '
-                         'this Mitsuba\'s render of this scene')
+                         f'|z| > {zc:.2f} (max {z.max():.3g})')
             print(f'{name}: {time.perf_counter() - start:.1f} s; deterministic {det_msg}; '
                   + '; '.join(stat_msgs))
     if failures:
