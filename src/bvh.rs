@@ -27,6 +27,7 @@ use obvhs::bvh2::builder::build_bvh2;
 use obvhs::bvh2::node::Bvh2Node;
 use obvhs::{Boundable, BvhBuildParams};
 
+use crate::packet::{self, Kernel};
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
 use crate::triangle::{self, TriRay};
 
@@ -44,7 +45,7 @@ const fn gamma(n: f64) -> f64 {
 /// Ize 2013: a slab exit distance `(b - o) * (1/d)` carries three roundings (the subtraction,
 /// the reciprocal, the product) of at most `gamma(3)` each way; scaling the far distance by
 /// `1 + 2 gamma(3)` makes the interval conservative.
-const FAR_SCALE: f32 = (1.0 + 2.0 * gamma(3.0)) as f32;
+pub(crate) const FAR_SCALE: f32 = (1.0 + 2.0 * gamma(3.0)) as f32;
 
 /// Slack on the culling bounds (the current best `t` and the after-key `t`). A box is culled
 /// only when it lies wholly beyond `best_t * (1 + CULL_SLACK)` or before
@@ -118,6 +119,57 @@ impl Boundable for PaddedTri {
     }
 }
 
+/// Which traversal answers the batch queries ([`Bvh::intersect_batch`],
+/// [`Bvh::occluded_batch`]). Every choice returns the same hits bit for bit; only the speed
+/// differs. Single queries always use the scalar traversal.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Traversal {
+    /// The widest packet kernel this CPU runs ([`Kernel::best`]), chosen at run time.
+    #[default]
+    Auto,
+    /// One ray at a time: the oracle the packet kernels are tested against.
+    Scalar,
+    /// Packets with the given kernel; falls back to [`Traversal::Scalar`] when the CPU lacks
+    /// its instructions.
+    Packet(Kernel),
+}
+
+impl Traversal {
+    /// Every choice, in the order the tests compare them.
+    pub const ALL: [Traversal; 5] = [
+        Traversal::Auto,
+        Traversal::Scalar,
+        Traversal::Packet(Kernel::Portable8),
+        Traversal::Packet(Kernel::Avx2x8),
+        Traversal::Packet(Kernel::Avx512x16),
+    ];
+
+    /// What actually runs on this CPU: `Auto` and unavailable kernels resolved.
+    pub fn resolve(self) -> Traversal {
+        match self {
+            Traversal::Auto => Traversal::Packet(Kernel::best()),
+            Traversal::Packet(k) if !k.available() => Traversal::Scalar,
+            t => t,
+        }
+    }
+
+    /// The name used on the command line and in statistics.
+    pub fn name(self) -> &'static str {
+        match self {
+            Traversal::Auto => "auto",
+            Traversal::Scalar => "scalar",
+            Traversal::Packet(Kernel::Portable8) => "packet8",
+            Traversal::Packet(Kernel::Avx2x8) => "avx2x8",
+            Traversal::Packet(Kernel::Avx512x16) => "avx512x16",
+        }
+    }
+
+    /// The choice named `name` (see [`Traversal::name`]).
+    pub fn from_name(name: &str) -> Option<Traversal> {
+        Traversal::ALL.into_iter().find(|t| t.name() == name)
+    }
+}
+
 /// Facts about one build, for render statistics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BvhStats {
@@ -148,20 +200,22 @@ pub struct Bvh {
     /// `ids[slot]` is the original index of `tris[slot]`.
     ids: Vec<u32>,
     stats: BvhStats,
+    /// The batch traversal, resolved for this CPU.
+    traversal: Traversal,
 }
 
 /// The f32 form of a query ray, computed once per query.
-struct QueryRay {
-    tri: TriRay,
+pub(crate) struct QueryRay {
+    pub(crate) tri: TriRay,
     org: Vec3A,
     /// `1 / d`: `±inf` where a component is `±0`.
-    inv: Vec3A,
+    pub(crate) inv: Vec3A,
     /// Lanes where `inv < 0` (the sign of `d`, `-0` included): the near slab plane is `max`.
     neg: BVec3A,
 }
 
 impl QueryRay {
-    fn new(ray: &Ray) -> Option<QueryRay> {
+    pub(crate) fn new(ray: &Ray) -> Option<QueryRay> {
         let tri = TriRay::from_ray(ray)?;
         let inv = Vec3A::ONE / Vec3A::from(tri.dir);
         Some(QueryRay {
@@ -181,7 +235,7 @@ impl QueryRay {
     /// plane of a slab it runs parallel to leaves that axis unconstrained, as the closed slab
     /// requires (hard-cases A4).
     #[inline(always)]
-    fn slab(&self, b: &Aabb, t_lo: f32, t_hi: f32) -> Option<f32> {
+    pub(crate) fn slab(&self, b: &Aabb, t_lo: f32, t_hi: f32) -> Option<f32> {
         let t_min = (b.min - self.org) * self.inv;
         let t_max = (b.max - self.org) * self.inv;
         let near = Vec3A::select(self.neg, t_max, t_min);
@@ -202,14 +256,14 @@ impl QueryRay {
 
 /// Lower culling bound for hits after `after`: hits need `t >= after.t` (and triangles give
 /// `t >= 0`).
-fn lower_bound(after: HitKey) -> f32 {
+pub(crate) fn lower_bound(after: HitKey) -> f32 {
     let t = if after.t > 0.0 { after.t as f32 } else { 0.0 };
     t * (1.0 - CULL_SLACK)
 }
 
 /// Upper culling bound for hits at or before `t` (ties survive). Capped at `f32::MAX`, which is
 /// above every finite triangle `t`, so a parallel ray outside a slab (entry `+inf`) is culled.
-fn upper_bound(t: f64) -> f32 {
+pub(crate) fn upper_bound(t: f64) -> f32 {
     let t = (t as f32) * (1.0 + CULL_SLACK);
     if t < f32::MAX { t } else { f32::MAX }
 }
@@ -247,7 +301,10 @@ impl Bvh {
             .map(|&i| PaddedTri(triangles[i as usize]))
             .collect();
 
-        let mut bvh = Bvh::default();
+        let mut bvh = Bvh {
+            traversal: Traversal::Auto.resolve(),
+            ..Bvh::default()
+        };
         if !prims.is_empty() {
             let mut core_time = Duration::ZERO;
             let bvh2 = build_bvh2(&prims, quality.params(), &mut core_time);
@@ -381,21 +438,38 @@ impl Bvh {
         })
     }
 
-    /// [`Bvh::intersect`] for each ray. Packet traversal will replace the loop; it must give
-    /// the same hits.
+    /// Chooses the batch traversal (the default is [`Traversal::Auto`]). The hits do not
+    /// depend on it.
+    pub fn set_traversal(&mut self, traversal: Traversal) {
+        self.traversal = traversal.resolve();
+    }
+
+    /// The batch traversal that runs (resolved for this CPU).
+    pub fn traversal(&self) -> Traversal {
+        self.traversal
+    }
+
+    /// [`Bvh::intersect`] for each ray, in packets of consecutive rays unless the traversal
+    /// is [`Traversal::Scalar`]: the hits are the same bit for bit.
     pub fn intersect_batch(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
         assert_eq!(rays.len(), after.len());
         assert_eq!(rays.len(), hits.len());
+        if let Traversal::Packet(k) = self.traversal {
+            return packet::intersect(k, self, rays, after, hits);
+        }
         let mut stack = Vec::with_capacity(self.stats.depth + 1);
         for ((ray, &a), hit) in rays.iter().zip(after).zip(hits) {
             *hit = self.traverse::<false>(ray, a, &mut stack);
         }
     }
 
-    /// [`Bvh::occluded`] for each ray.
+    /// [`Bvh::occluded`] for each ray (packets as in [`Bvh::intersect_batch`]).
     pub fn occluded_batch(&self, rays: &[Ray], after: &[HitKey], out: &mut [bool]) {
         assert_eq!(rays.len(), after.len());
         assert_eq!(rays.len(), out.len());
+        if let Traversal::Packet(k) = self.traversal {
+            return packet::occluded(k, self, rays, after, out);
+        }
         let mut stack = Vec::with_capacity(self.stats.depth + 1);
         for ((ray, &a), o) in rays.iter().zip(after).zip(out) {
             *o = self.traverse::<true>(ray, a, &mut stack).is_hit();
@@ -404,7 +478,7 @@ impl Bvh {
 
     /// Stack traversal, nearer child first. With `ANY_HIT` it returns the first accepted hit
     /// it finds (not necessarily the closest).
-    fn traverse<const ANY_HIT: bool>(
+    pub(crate) fn traverse<const ANY_HIT: bool>(
         &self,
         ray: &Ray,
         after: HitKey,

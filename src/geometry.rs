@@ -12,7 +12,7 @@
 use glam::Vec3;
 
 use crate::analytic::AnalyticShape;
-use crate::bvh::{BuildQuality, Bvh};
+use crate::bvh::{BuildQuality, Bvh, Traversal};
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
 
 #[derive(Clone, Debug, Default)]
@@ -46,6 +46,12 @@ impl Geometry {
 
     pub fn bvh(&self) -> &Bvh {
         &self.bvh
+    }
+
+    /// Chooses the triangle traversal of the batch queries; results do not depend on it
+    /// ([`Bvh::set_traversal`]).
+    pub fn set_traversal(&mut self, traversal: Traversal) {
+        self.bvh.set_traversal(traversal);
     }
 
     pub fn triangle_count(&self) -> usize {

@@ -13,6 +13,7 @@
 //!        camera.rs  material.rs  light.rs  object.rs (transform.rs, obj.rs, shapes.rs,
 //!        teapot.rs, normals.rs, mesh.rs)
 //!   -> accelerator            geometry.rs     bvh.rs (obvhs nodes, own robust traversal),
+//!                                             packet.rs (8/16-ray SIMD packets),
 //!                                             triangle.rs (watertight test), analytic.rs
 //!   -> camera rays            camera.rs, sampler.rs     one batch per tile and sample index
 //!   -> hit                    ray.rs          (t, primitive) in a total order
@@ -53,6 +54,7 @@ pub mod normals;
 pub mod obj;
 pub mod object;
 pub mod output;
+pub mod packet;
 pub mod ray;
 pub mod render;
 pub mod sampler;

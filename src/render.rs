@@ -158,28 +158,55 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
     Ok((image, stats))
 }
 
+/// Side of the pixel blocks a tile's rays are ordered by: consecutive rays of a batch then
+/// form 4 x 4 (16-lane packets) or 4 x 2 (8-lane packets) pixel blocks, the shape with the
+/// smallest footprint (notes/coherent-traversal.md §2).
+const PACKET_BLOCK: u32 = 4;
+
+/// The tile's pixels (relative to its corner) in 4 x 4 blocks, blocks and the pixels in each
+/// in row order. The order of rays in a batch changes no result, only the packets' coherence.
+fn block_order(t: &Tile) -> Vec<(u32, u32)> {
+    let b = PACKET_BLOCK;
+    let mut order = Vec::with_capacity((t.w * t.h) as usize);
+    for by in (0..t.h).step_by(b as usize) {
+        for bx in (0..t.w).step_by(b as usize) {
+            for y in by..(by + b).min(t.h) {
+                for x in bx..(bx + b).min(t.w) {
+                    order.push((x, y));
+                }
+            }
+        }
+    }
+    order
+}
+
 fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
     let s = &scene.settings;
     let n = (t.w * t.h) as usize;
+    let order = block_order(t);
+    // Sums in ray order; each pixel's samples are still added in sample-index order.
     let mut sums = vec![PixelSum::default(); n];
     let mut rays = Vec::with_capacity(n);
     let mut out = vec![DVec4::ZERO; n];
     let mut counters = Counters::default();
     for index in 0..s.spp {
         rays.clear();
-        for y in t.y0..t.y0 + t.h {
-            for x in t.x0..t.x0 + t.w {
-                let (dx, dy) = s.sampler.offset(x, y, index, s.spp, s.seed);
-                rays.push(scene.camera.ray(x as f64 + dx, y as f64 + dy));
-            }
+        for &(dx, dy) in &order {
+            let (x, y) = (t.x0 + dx, t.y0 + dy);
+            let (ox, oy) = s.sampler.offset(x, y, index, s.spp, s.seed);
+            rays.push(scene.camera.ray(x as f64 + ox, y as f64 + oy));
         }
         trace_batch(scene, &rays, &mut out, &mut counters);
         for (sum, c) in sums.iter_mut().zip(&out) {
             sum.add(*c);
         }
     }
+    let mut pixels = vec![[0.0; 4]; n];
+    for (&(x, y), sum) in order.iter().zip(&sums) {
+        pixels[(y * t.w + x) as usize] = sum.value();
+    }
     TileResult {
-        pixels: sums.iter().map(PixelSum::value).collect(),
+        pixels,
         counters,
         discarded: sums.iter().map(|p| p.discarded as u64).sum(),
     }
