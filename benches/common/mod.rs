@@ -1,0 +1,83 @@
+//! Scenes and ray sets shared by the benches.
+#![allow(dead_code)]
+
+use glam::{DVec3, Vec3};
+use refshade::camera::{Camera, Projection};
+use refshade::ray::Ray;
+
+/// `tess_sphere(n)` has 4 n (n - 1) triangles: n = 158 gives 99,224 (the headline ~100k).
+pub const HEADLINE_N: u32 = 158;
+
+/// The triangles of the unit UV sphere `tess_sphere(n)`.
+pub fn sphere(n: u32) -> Vec<[Vec3; 3]> {
+    let mesh = refshade::shapes::tess_sphere(n).expect("sphere");
+    refshade::object::triangles(&mesh).collect()
+}
+
+/// The headline camera: distance 4 on +z, vertical fov 40 degrees.
+pub fn camera(width: u32, height: u32) -> Camera {
+    Camera::new(
+        Projection::Perspective,
+        DVec3::new(0.0, 0.0, 4.0),
+        DVec3::ZERO,
+        DVec3::Y,
+        40.0,
+        2.0,
+        width,
+        height,
+    )
+    .expect("camera")
+}
+
+/// Pixel-centre camera rays in the renderer's batches: 16 x 16 tiles, each tile's rays in
+/// 4 x 4 pixel blocks (src/render.rs).
+pub fn camera_batches(cam: &Camera) -> Vec<Vec<Ray>> {
+    let ts = 16;
+    let mut batches = Vec::new();
+    for y0 in (0..cam.height).step_by(ts) {
+        for x0 in (0..cam.width).step_by(ts) {
+            let (w, h) = (16.min(cam.width - x0), 16.min(cam.height - y0));
+            let mut rays = Vec::new();
+            for by in (0..h).step_by(4) {
+                for bx in (0..w).step_by(4) {
+                    for y in by..(by + 4).min(h) {
+                        for x in bx..(bx + 4).min(w) {
+                            let (px, py) = ((x0 + x) as f64 + 0.5, (y0 + y) as f64 + 0.5);
+                            rays.push(cam.ray(px, py));
+                        }
+                    }
+                }
+            }
+            batches.push(rays);
+        }
+    }
+    batches
+}
+
+/// splitmix64 in [0, 1).
+pub fn rng(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Incoherent rays: origins uniform in [-1.5, 1.5]^3, directions uniform on the sphere, in
+/// batches of 256 (the size of a tile's batch).
+pub fn incoherent_batches(count: usize) -> Vec<Vec<Ray>> {
+    let mut r = rng(7);
+    let rays: Vec<Ray> = (0..count)
+        .map(|_| {
+            let o = DVec3::new(r() * 3.0 - 1.5, r() * 3.0 - 1.5, r() * 3.0 - 1.5);
+            let z = 2.0 * r() - 1.0;
+            let phi = std::f64::consts::TAU * r();
+            let s = (1.0 - z * z).sqrt();
+            Ray::new(o, DVec3::new(s * phi.cos(), s * phi.sin(), z))
+        })
+        .collect();
+    rays.chunks(256).map(|c| c.to_vec()).collect()
+}
