@@ -24,7 +24,7 @@
 //!   -> film                   film.rs         box filter, f64 sums in sample order
 //!   -> image files            output.rs       EXR float32 linear / PNG 8-bit sRGB
 //! ```
-//! `render.rs` runs the loop in parallel tiles, `export.rs` writes the resolved scene for the
+//! `render.rs` runs the loop in parallel tiles, `bench.rs` times fixed scenes end to end, `export.rs` writes the resolved scene for the
 //! Mitsuba and OpenGL cross-checks, `debug_pixel.rs` explains one pixel.
 //!
 //! ## Conventions
@@ -38,6 +38,7 @@
 //! - Angles are degrees in scene files (`fov_y_deg`, `cutoff_deg`) and radians inside.
 
 pub mod analytic;
+pub mod bench;
 pub mod bvh;
 pub mod camera;
 pub mod debug_pixel;

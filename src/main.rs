@@ -31,6 +31,38 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Time a fixed set of scenes end to end (render alone and whole process), optionally
+    /// beside Mitsuba 3; prints a Markdown table.
+    Bench(BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Timed runs per figure, after one warm-up.
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Only the scenes whose name contains this.
+    #[arg(long)]
+    only: Option<String>,
+    /// Batch traversal: auto, scalar, packet8, avx2x8 or avx512x16 (the image does not
+    /// depend on it; the whole-process runs always use auto).
+    #[arg(long, default_value = "auto")]
+    traversal: String,
+    /// Also render every scene with Mitsuba 3 (tests/mitsuba) and print the ratios.
+    #[arg(long)]
+    vs_mitsuba: bool,
+    /// Skip the whole-process timings.
+    #[arg(long)]
+    no_process: bool,
+    /// The repository root, where benches/scenes and scenes/ are.
+    #[arg(long, default_value = ".")]
+    root: PathBuf,
+    /// Also write the table to this file.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -78,6 +110,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => run_render(args),
         Command::Export { scene, output } => run_export(&scene, &output),
+        Command::Bench(args) => run_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -194,4 +227,35 @@ fn run_export(scene: &Path, out: &Path) -> Result<()> {
     std::fs::write(&tmp, text)
         .and_then(|_| std::fs::rename(&tmp, out))
         .map_err(|e| Error::runtime(Some(out), format!("cannot write: {e}")))
+}
+
+fn run_bench(a: BenchArgs) -> Result<()> {
+    let traversal = refshade::bvh::Traversal::from_name(&a.traversal).ok_or_else(|| {
+        Error::usage(format!(
+            "--traversal {}: not one of auto, scalar, packet8, avx2x8, avx512x16",
+            a.traversal
+        ))
+    })?;
+    if a.runs == 0 || a.threads == Some(0) {
+        return Err(Error::usage("--runs and --threads must be at least 1"));
+    }
+    let exe = std::env::current_exe()
+        .map_err(|e| Error::runtime(None, format!("cannot find this executable: {e}")))?;
+    let opts = refshade::bench::BenchOptions {
+        root: a.root,
+        runs: a.runs,
+        threads: a.threads,
+        only: a.only,
+        traversal,
+        vs_mitsuba: a.vs_mitsuba,
+        no_process: a.no_process,
+        exe,
+    };
+    let report = refshade::bench::run(&opts)?;
+    print!("{report}");
+    if let Some(out) = a.output {
+        std::fs::write(&out, &report)
+            .map_err(|e| Error::runtime(Some(&out), format!("cannot write: {e}")))?;
+    }
+    Ok(())
 }

@@ -1,0 +1,360 @@
+//! `refshade bench`: a fixed set of scenes rendered end to end, with two timings each.
+//!
+//! ```text
+//! refshade bench [--runs 5] [--threads N] [--only NAME] [--traversal auto] [--vs-mitsuba]
+//! ```
+//!
+//! - **render**: the render alone, in this process, after one warm-up render: the median (and
+//!   range) of `--runs` renders of the loaded scene.
+//! - **process**: the whole process as a user runs it, `refshade render SCENE -o x.png --spp N
+//!   --quiet` (load + BVH build + render + PNG write), started `--runs` times after one
+//!   warm-up; wall time, and the child's peak resident memory from `wait4`'s `ru_maxrss`.
+//! - `--vs-mitsuba` renders the same scenes with Mitsuba 3 in the same run: the exported scene
+//!   (`refshade export`) through `benches/mitsuba_time.py` (render alone, after a warm-up, in
+//!   one Python process) and `tests/mitsuba/render.py` (the whole process), both with the
+//!   independent sampler at the same spp, and prints the ratios (> 1: refshade is faster).
+//!
+//! The scenes are read relative to the repository root (`--root`, default the current
+//! directory): benches/scenes/*.toml and scenes/default.toml. The table is Markdown.
+
+use crate::bvh::Traversal;
+use crate::error::{Error, Result};
+use crate::render::{RenderOptions, render};
+use crate::sampler::SamplerKind;
+use crate::scene::Scene;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+/// One benchmark: a scene file rendered at `spp` samples per pixel.
+#[derive(Clone, Debug)]
+pub struct Case {
+    pub name: &'static str,
+    /// Relative to the repository root.
+    pub scene: &'static str,
+    pub spp: u32,
+}
+
+/// The fixed set: the headline sphere with and without shadows at 16 and 64 spp, the default
+/// teapot, and a translucent scene with three light types and shadows.
+pub const CASES: [Case; 6] = [
+    Case {
+        name: "sphere100k",
+        scene: "benches/scenes/sphere100k.toml",
+        spp: 16,
+    },
+    Case {
+        name: "sphere100k",
+        scene: "benches/scenes/sphere100k.toml",
+        spp: 64,
+    },
+    Case {
+        name: "sphere100k_shadows",
+        scene: "benches/scenes/sphere100k_shadows.toml",
+        spp: 16,
+    },
+    Case {
+        name: "sphere100k_shadows",
+        scene: "benches/scenes/sphere100k_shadows.toml",
+        spp: 64,
+    },
+    Case {
+        name: "teapot",
+        scene: "scenes/default.toml",
+        spp: 16,
+    },
+    Case {
+        name: "translucent",
+        scene: "benches/scenes/translucent.toml",
+        spp: 16,
+    },
+];
+
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    pub root: PathBuf,
+    pub runs: usize,
+    pub threads: Option<usize>,
+    /// Only cases whose name contains this.
+    pub only: Option<String>,
+    pub traversal: Traversal,
+    pub vs_mitsuba: bool,
+    /// Skip the whole-process timings.
+    pub no_process: bool,
+    /// The refshade executable for the whole-process runs.
+    pub exe: PathBuf,
+}
+
+/// Median, min and max of some timings, seconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Timing {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Timing {
+    pub fn of(mut s: Vec<f64>) -> Timing {
+        if s.is_empty() {
+            return Timing::default();
+        }
+        s.sort_by(f64::total_cmp);
+        let n = s.len();
+        let median = if n % 2 == 1 {
+            s[n / 2]
+        } else {
+            0.5 * (s[n / 2 - 1] + s[n / 2])
+        };
+        Timing {
+            median,
+            min: s[0],
+            max: s[n - 1],
+        }
+    }
+
+    fn cell(&self) -> String {
+        format!("{:.3} ({:.3}-{:.3})", self.median, self.min, self.max)
+    }
+}
+
+/// One finished child process: wall seconds and peak resident set, bytes.
+#[derive(Clone, Copy, Debug)]
+pub struct ProcessRun {
+    pub seconds: f64,
+    pub peak_bytes: u64,
+    pub success: bool,
+}
+
+/// Runs `cmd` to completion and reads its own resource usage with `wait4` (so the peak is this
+/// child's, not the largest of all children so far as `getrusage(RUSAGE_CHILDREN)` reports).
+pub fn run_process(cmd: &mut Command) -> std::io::Result<ProcessRun> {
+    cmd.stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+    let start = Instant::now();
+    let child = cmd.spawn()?;
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: an all-zero rusage is a valid value; wait4 fills it in.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: pid is our unreaped child; status and usage point to live locals. The Child is
+    // forgotten afterwards so it never waits on the reaped pid.
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    let seconds = start.elapsed().as_secs_f64();
+    std::mem::forget(child);
+    if r != pid {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(ProcessRun {
+        seconds,
+        // Linux reports ru_maxrss in kilobytes.
+        peak_bytes: usage.ru_maxrss as u64 * 1024,
+        success: libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
+    })
+}
+
+/// Peak resident memory of this process so far (VmHWM), bytes; 0 where /proc is missing.
+pub fn own_peak_bytes() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+        })
+        .map_or(0, |kb| kb * 1024)
+}
+
+/// Loads `path` with `spp` samples (a centre-sampled scene becomes jittered, as `--spp` does on
+/// the command line) and the traversal chosen.
+pub fn load(path: &Path, spp: u32, traversal: Traversal) -> Result<Scene> {
+    let mut scene = Scene::load(path)?;
+    let s = &mut scene.settings;
+    s.spp = spp;
+    if spp > 1 && s.sampler == SamplerKind::Center {
+        s.sampler = SamplerKind::Jittered;
+    }
+    s.sampler
+        .check_spp(spp)
+        .map_err(|e| Error::usage(format!("{}: {e}", path.display())))?;
+    scene.geometry.set_traversal(traversal);
+    Ok(scene)
+}
+
+/// `runs` renders after one warm-up; the render times.
+pub fn time_renders(scene: &Scene, opts: &RenderOptions, runs: usize) -> Result<Timing> {
+    render(scene, opts)?;
+    let mut t = Vec::new();
+    for _ in 0..runs {
+        let start = Instant::now();
+        render(scene, opts)?;
+        t.push(start.elapsed().as_secs_f64());
+    }
+    Ok(Timing::of(t))
+}
+
+/// `runs` whole-process runs of `cmd()` after one warm-up: wall times and the largest peak.
+fn time_processes(mut cmd: impl FnMut() -> Command, runs: usize) -> Result<(Timing, u64)> {
+    let mut t = Vec::new();
+    let mut peak = 0;
+    for i in 0..=runs {
+        let mut c = cmd();
+        let r = run_process(&mut c)
+            .map_err(|e| Error::runtime(None, format!("cannot run {c:?}: {e}")))?;
+        if !r.success {
+            return Err(Error::runtime(None, format!("{c:?} failed")));
+        }
+        if i > 0 {
+            t.push(r.seconds);
+            peak = peak.max(r.peak_bytes);
+        }
+    }
+    Ok((Timing::of(t), peak))
+}
+
+/// Mitsuba's figures for one case: render alone and whole process.
+struct Mitsuba {
+    render: Timing,
+    process: Timing,
+}
+
+fn mitsuba(root: &Path, json: &Path, exr: &Path, spp: u32, runs: usize) -> Result<Mitsuba> {
+    let out = Command::new("python3")
+        .arg(root.join("benches/mitsuba_time.py"))
+        .arg(json)
+        .args(["--spp", &spp.to_string(), "--runs", &runs.to_string()])
+        .output()
+        .map_err(|e| Error::runtime(None, format!("cannot run python3: {e}")))?;
+    if !out.status.success() {
+        return Err(Error::runtime(
+            None,
+            format!(
+                "benches/mitsuba_time.py failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            ),
+        ));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .map_err(|e| Error::runtime(None, format!("mitsuba_time.py output: {e}")))?;
+    let seconds: Vec<f64> = v["seconds"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+        .unwrap_or_default();
+    let (process, _) = time_processes(
+        || {
+            let mut c = Command::new("python3");
+            c.arg(root.join("tests/mitsuba/render.py"))
+                .arg(json)
+                .arg("-o")
+                .arg(exr)
+                .args(["--spp", &spp.to_string(), "--sampler", "independent"]);
+            c
+        },
+        runs,
+    )?;
+    Ok(Mitsuba {
+        render: Timing::of(seconds),
+        process,
+    })
+}
+
+/// Runs the benchmark and returns the Markdown report.
+pub fn run(opts: &BenchOptions) -> Result<String> {
+    let tmp = std::env::temp_dir().join(format!("refshade-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp)
+        .map_err(|e| Error::runtime(Some(&tmp), format!("cannot create: {e}")))?;
+    let ropts = RenderOptions {
+        threads: opts.threads,
+        ..RenderOptions::default()
+    };
+    let mut report = String::new();
+    report.push_str(&format!(
+        "traversal: {}, threads: {}, runs: {} (after one warm-up)\n\n",
+        opts.traversal.resolve().name(),
+        opts.threads.map_or_else(
+            || rayon::current_num_threads().to_string(),
+            |n| n.to_string()
+        ),
+        opts.runs
+    ));
+    let mut header = "| scene | resolution | spp | triangles | load + build s | render s, median (range) | M samples/s | process s, median (range) | peak MB |".to_string();
+    let mut rule = "|---|---|---|---|---|---|---|---|---|".to_string();
+    if opts.vs_mitsuba {
+        header.push_str(" Mitsuba render s | Mitsuba process s | render ratio | process ratio |");
+        rule.push_str("---|---|---|---|");
+    }
+    report.push_str(&header);
+    report.push('\n');
+    report.push_str(&rule);
+    report.push('\n');
+    eprintln!("{header}");
+    for case in CASES.iter().filter(|c| {
+        opts.only
+            .as_ref()
+            .is_none_or(|o| c.name.contains(o.as_str()))
+    }) {
+        let path = opts.root.join(case.scene);
+        let start = Instant::now();
+        let scene = load(&path, case.spp, opts.traversal)?;
+        let load_s = start.elapsed().as_secs_f64();
+        let cam = &scene.camera;
+        let samples = cam.width as f64 * cam.height as f64 * case.spp as f64;
+        let r = time_renders(&scene, &ropts, opts.runs)?;
+        let png = tmp.join(format!("{}-{}.png", case.name, case.spp));
+        let (process, peak) = if opts.no_process {
+            (Timing::default(), 0)
+        } else {
+            time_processes(
+                || {
+                    let mut c = Command::new(&opts.exe);
+                    c.arg("render").arg(&path).arg("-o").arg(&png).args([
+                        "--spp",
+                        &case.spp.to_string(),
+                        "--quiet",
+                    ]);
+                    if let Some(n) = opts.threads {
+                        c.args(["--threads", &n.to_string()]);
+                    }
+                    c
+                },
+                opts.runs,
+            )?
+        };
+        let mut row = format!(
+            "| {} | {}x{} | {} | {} | {:.3} | {} | {:.1} | {} | {:.0} |",
+            case.name,
+            cam.width,
+            cam.height,
+            case.spp,
+            scene.geometry.triangle_count(),
+            load_s,
+            r.cell(),
+            samples / r.median / 1e6,
+            process.cell(),
+            peak as f64 / (1 << 20) as f64
+        );
+        if opts.vs_mitsuba {
+            let json = tmp.join(format!("{}.json", case.name));
+            let text = serde_json::to_string(&crate::export::resolved_json(&scene))
+                .map_err(|e| Error::runtime(Some(&json), format!("cannot encode: {e}")))?;
+            std::fs::write(&json, text)
+                .map_err(|e| Error::runtime(Some(&json), format!("cannot write: {e}")))?;
+            let exr = tmp.join(format!("{}-{}-mitsuba.exr", case.name, case.spp));
+            match mitsuba(&opts.root, &json, &exr, case.spp, opts.runs) {
+                Ok(m) => row.push_str(&format!(
+                    " {} | {} | {:.2} | {:.2} |",
+                    m.render.cell(),
+                    m.process.cell(),
+                    m.render.median / r.median,
+                    m.process.median / process.median
+                )),
+                Err(e) => row.push_str(&format!(" not measured: {e} | | | |")),
+            }
+        }
+        eprintln!("{row}");
+        report.push_str(&row);
+        report.push('\n');
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(report)
+}
