@@ -26,7 +26,7 @@
 use glam::Vec3;
 use obvhs::aabb::Aabb;
 
-use crate::bvh::{Bvh, FAR_SCALE, QueryRay, lower_bound, upper_bound};
+use crate::bvh::{Bvh, FAR_SCALE, lower_bound, upper_bound};
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
 use crate::triangle::{self, TriHit, TriRay};
 
@@ -168,6 +168,10 @@ struct Packet<const N: usize> {
     ix: [f32; N],
     iy: [f32; N],
     iz: [f32; N],
+    /// The f32 direction (for the fallback's `TriRay` and the coherence test).
+    dx: [f32; N],
+    dy: [f32; N],
+    dz: [f32; N],
     /// The origin's components in each lane's (kx, ky, kz) order, and the shear.
     okx: [f32; N],
     oky: [f32; N],
@@ -183,8 +187,6 @@ struct Packet<const N: usize> {
     /// Culling bounds: `t_hi` is `-inf` for lanes without a query or (any hit) already done.
     t_lo: [f32; N],
     t_hi: [f32; N],
-    /// The scalar ray, for the exact fallback of the triangle test.
-    tri: [TriRay; N],
     after: [HitKey; N],
     best: [Hit; N],
     /// Lanes still looking for a hit.
@@ -195,13 +197,30 @@ struct Packet<const N: usize> {
 const MISSED: f32 = f32::INFINITY;
 
 impl<const N: usize> Packet<N> {
+    /// The packet of `rays` (at most `N`). The per-lane constants are `TriRay::from_ray`'s and
+    /// `QueryRay::new`'s, computed lane-parallel with the same operations (so the divisions
+    /// run in SIMD); lanes without a valid ray get `t_hi = -inf` and never take part.
     #[inline(always)]
     fn new(rays: &[Ray], after: &[HitKey]) -> Packet<N> {
-        let dummy = TriRay::new(Vec3::ZERO, Vec3::Z);
+        let n = rays.len();
+        let (mut dx, mut dy, mut dz) = ([0.0f32; N], [0.0f32; N], [1.0f32; N]);
+        let (mut ox, mut oy, mut oz) = ([0.0f32; N], [0.0f32; N], [0.0f32; N]);
+        for (l, r) in rays.iter().enumerate() {
+            // f64 -> f32 as glam's as_vec3 (round to nearest).
+            ox[l] = r.origin.x as f32;
+            oy[l] = r.origin.y as f32;
+            oz[l] = r.origin.z as f32;
+            dx[l] = r.dir.x as f32;
+            dy[l] = r.dir.y as f32;
+            dz[l] = r.dir.z as f32;
+        }
         let mut p = Packet {
-            ox: [0.0; N],
-            oy: [0.0; N],
-            oz: [0.0; N],
+            ox,
+            oy,
+            oz,
+            dx,
+            dy,
+            dz,
             ix: [1.0; N],
             iy: [1.0; N],
             iz: [1.0; N],
@@ -217,50 +236,138 @@ impl<const N: usize> Packet<N> {
             uniform: None,
             t_lo: [0.0; N],
             t_hi: [f32::NEG_INFINITY; N],
-            tri: [dummy; N],
             after: [HitKey::START; N],
             best: [Hit::MISS; N],
             pending: 0,
         };
-        let mut perm: Option<[usize; 3]> = None;
-        let mut same = true;
-        for (l, (ray, &a)) in rays.iter().zip(after).enumerate() {
-            let Some(q) = QueryRay::new(ray) else {
-                continue;
+        let pick = |k: u32, x: f32, y: f32, z: f32| {
+            if k == 0 {
+                x
+            } else if k == 1 {
+                y
+            } else {
+                z
+            }
+        };
+        for l in 0..N {
+            // TriRay::new: kz = argmax |d| (ties to the later axis), kx, ky the next two,
+            // swapped when d[kz] < 0.
+            let (ax, ay, az) = (dx[l].abs(), dy[l].abs(), dz[l].abs());
+            let kz: u32 = if ax > ay {
+                if ax > az { 0 } else { 2 }
+            } else if ay > az {
+                1
+            } else {
+                2
             };
-            let t = q.tri;
-            let o = t.org.to_array();
-            p.ox[l] = o[0];
-            p.oy[l] = o[1];
-            p.oz[l] = o[2];
-            p.ix[l] = q.inv.x;
-            p.iy[l] = q.inv.y;
-            p.iz[l] = q.inv.z;
-            p.okx[l] = o[t.kx];
-            p.oky[l] = o[t.ky];
-            p.okz[l] = o[t.kz];
-            p.sx[l] = t.sx;
-            p.sy[l] = t.sy;
-            p.sz[l] = t.sz;
-            p.kx[l] = t.kx as u32;
-            p.ky[l] = t.ky as u32;
-            p.kz[l] = t.kz as u32;
-            let k = [t.kx, t.ky, t.kz];
+            let k1 = if kz == 2 { 0 } else { kz + 1 };
+            let k2 = if k1 == 2 { 0 } else { k1 + 1 };
+            let dkz = pick(kz, dx[l], dy[l], dz[l]);
+            let (kx, ky) = if dkz < 0.0 { (k2, k1) } else { (k1, k2) };
+            let dkx = pick(kx, dx[l], dy[l], dz[l]);
+            let dky = pick(ky, dx[l], dy[l], dz[l]);
+            p.kx[l] = kx;
+            p.ky[l] = ky;
+            p.kz[l] = kz;
+            p.sx[l] = dkx / dkz;
+            p.sy[l] = dky / dkz;
+            p.sz[l] = 1.0 / dkz;
+            p.okx[l] = pick(kx, ox[l], oy[l], oz[l]);
+            p.oky[l] = pick(ky, ox[l], oy[l], oz[l]);
+            p.okz[l] = pick(kz, ox[l], oy[l], oz[l]);
+            // QueryRay::new: 1 / d, +-inf for a zero component.
+            p.ix[l] = 1.0 / dx[l];
+            p.iy[l] = 1.0 / dy[l];
+            p.iz[l] = 1.0 / dz[l];
+        }
+        let mut perm: Option<[u32; 3]> = None;
+        let mut same = true;
+        for (l, (ray, &a)) in rays.iter().zip(after).enumerate().take(n) {
+            let o = Vec3::new(ox[l], oy[l], oz[l]);
+            let d = Vec3::new(dx[l], dy[l], dz[l]);
+            // TriRay::from_ray: such a ray hits nothing.
+            if !o.is_finite() || !d.is_finite() || d == Vec3::ZERO {
+                continue;
+            }
+            let k = [p.kx[l], p.ky[l], p.kz[l]];
             match perm {
                 None => perm = Some(k),
                 Some(k0) => same &= k0 == k,
             }
             p.t_lo[l] = lower_bound(a);
             p.t_hi[l] = upper_bound(ray.t_max);
-            p.tri[l] = t;
             p.after[l] = a;
             p.best[l].t = ray.t_max;
             p.pending |= 1 << l;
         }
         if same {
-            p.uniform = perm;
+            p.uniform = perm.map(|k| k.map(|k| k as usize));
         }
         p
+    }
+
+    /// Lane `l`'s `TriRay`, for the exact fallback of the triangle test: the same values
+    /// `TriRay::new` computes.
+    #[inline(always)]
+    fn tri_ray(&self, l: usize) -> TriRay {
+        TriRay {
+            org: Vec3::new(self.ox[l], self.oy[l], self.oz[l]),
+            dir: Vec3::new(self.dx[l], self.dy[l], self.dz[l]),
+            kx: self.kx[l] as usize,
+            ky: self.ky[l] as usize,
+            kz: self.kz[l] as usize,
+            sx: self.sx[l],
+            sy: self.sy[l],
+            sz: self.sz[l],
+        }
+    }
+
+    /// Whether the valid lanes point roughly the same way (see [`COHERENT_COS`]).
+    #[inline(always)]
+    fn coherent(&self) -> bool {
+        #[cfg(test)]
+        if FORCE_PACKETS.with(|f| f.get()) {
+            return true;
+        }
+        let (mut ux, mut uy, mut uz) = ([0.0f32; N], [0.0f32; N], [0.0f32; N]);
+        let (mut mx, mut my, mut mz) = (0.0f32, 0.0f32, 0.0f32);
+        for l in 0..N {
+            let on = self.pending & (1 << l) != 0;
+            let (x, y, z) = (self.dx[l], self.dy[l], self.dz[l]);
+            let len = (x * x + y * y + z * z).sqrt();
+            let s = if on && len > 0.0 { 1.0 / len } else { 0.0 };
+            ux[l] = x * s;
+            uy[l] = y * s;
+            uz[l] = z * s;
+            mx += ux[l];
+            my += uy[l];
+            mz += uz[l];
+        }
+        let len = (mx * mx + my * my + mz * mz).sqrt();
+        if len.is_nan() || len <= 0.0 {
+            return true;
+        }
+        let (mx, my, mz) = (mx / len, my / len, mz / len);
+        let mut worst = 1.0f32;
+        for l in 0..N {
+            let on = self.pending & (1 << l) != 0;
+            let c = ux[l] * mx + uy[l] * my + uz[l] * mz;
+            worst = if on && c < worst { c } else { worst };
+        }
+        worst >= COHERENT_COS
+    }
+
+    /// The packet's mean direction's sign per axis, for ordering children.
+    #[inline(always)]
+    fn mean_dir(&self) -> Vec3 {
+        let (mut x, mut y, mut z) = (0.0f32, 0.0f32, 0.0f32);
+        for l in 0..N {
+            let on = self.pending & (1 << l) != 0;
+            x += if on { self.dx[l] } else { 0.0 };
+            y += if on { self.dy[l] } else { 0.0 };
+            z += if on { self.dz[l] } else { 0.0 };
+        }
+        Vec3::new(x, y, z)
     }
 
     /// The conservative slab test of every lane against `b` ([`QueryRay::slab`] op for op):
@@ -464,29 +571,13 @@ fn alive<const N: usize>(t_near: &[f32; N], t_hi: &[f32; N]) -> Mask<N> {
 /// their mean) are traced one ray at a time: their lanes would part at the first nodes and
 /// the packet would pay for every lane at every node (random rays ran 1.5-2.5 times slower as
 /// packets than one by one in `cargo bench --bench traversal`).
-const COHERENT_COS: f64 = 0.9;
+const COHERENT_COS: f32 = 0.9;
 
 #[cfg(test)]
 thread_local! {
     /// Tests trace every packet as a packet, however incoherent, to exercise the kernels on
     /// lanes with mixed axis permutations and signs.
     static FORCE_PACKETS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-/// Whether the rays point roughly the same way (see [`COHERENT_COS`]).
-#[inline(always)]
-fn coherent(rays: &[Ray]) -> bool {
-    #[cfg(test)]
-    if FORCE_PACKETS.with(|f| f.get()) {
-        return true;
-    }
-    let mut sum = glam::DVec3::ZERO;
-    for r in rays {
-        sum += r.dir.normalize_or_zero();
-    }
-    let mean = sum.normalize_or_zero();
-    rays.iter()
-        .all(|r| r.dir.normalize_or_zero().dot(mean) >= COHERENT_COS)
 }
 
 /// The driver: packets of `N` consecutive rays; incoherent ones one ray at a time.
@@ -503,13 +594,13 @@ fn run<const N: usize, const ANY_HIT: bool>(
     let mut stack: Vec<Entry<N>> = Vec::with_capacity(bvh.stats().depth + 2);
     let mut single: Vec<(u32, f32)> = Vec::new();
     for ((r, a), h) in rays.chunks(N).zip(after.chunks(N)).zip(hits.chunks_mut(N)) {
-        if !coherent(r) {
+        let mut p = Packet::<N>::new(r, a);
+        if !p.coherent() {
             for ((ray, &key), hit) in r.iter().zip(a).zip(h.iter_mut()) {
                 *hit = bvh.traverse::<ANY_HIT>(ray, key, &mut single);
             }
             continue;
         }
-        let mut p = Packet::<N>::new(r, a);
         traverse::<N, ANY_HIT>(bvh, &mut p, &mut stack);
         for (h, best) in h.iter_mut().zip(&p.best) {
             *h = if best.prim == NO_PRIM {
@@ -536,6 +627,7 @@ fn traverse<const N: usize, const ANY_HIT: bool>(
         return;
     }
     stack.clear();
+    let dir = p.mean_dir();
     let all = [1u32; N];
     let t_root = p.slab(root.aabb(), &all);
     stack.push(Entry {
@@ -565,7 +657,7 @@ fn traverse<const N: usize, const ANY_HIT: bool>(
                         continue;
                     }
                     let h = if zero & (1 << l) != 0 {
-                        triangle::intersect(&p.tri[l], tri)
+                        triangle::intersect(&p.tri_ray(l), tri)
                     } else {
                         Packet::<N>::finish(&e, l)
                     };
@@ -585,9 +677,10 @@ fn traverse<const N: usize, const ANY_HIT: bool>(
             let hit_r = bits(&alive(&tr, &p.t_hi)) != 0;
             match (hit_l, hit_r) {
                 (true, true) => {
-                    // Nearer child first, as seen by the first alive lane.
-                    let rep = live_bits.trailing_zeros() as usize;
-                    let (near, far) = if tl[rep] <= tr[rep] {
+                    // Nearer child first along the packet's mean direction.
+                    let (bl, br) = (nodes[left as usize].aabb(), nodes[left as usize + 1].aabb());
+                    let gap = (bl.min + bl.max - br.min - br.max).dot(dir.into());
+                    let (near, far) = if gap <= 0.0 {
                         ((left, tl), (left + 1, tr))
                     } else {
                         ((left + 1, tr), (left, tl))
@@ -618,7 +711,7 @@ fn traverse<const N: usize, const ANY_HIT: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bvh::{BuildQuality, Traversal};
+    use crate::bvh::{BuildQuality, QueryRay, Traversal};
     use crate::scene::Scene;
     use glam::DVec3;
 
