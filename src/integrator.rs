@@ -162,8 +162,9 @@ fn shadow_visibility(
     let mut vis = vec![1.0; surfaces.len() * n_lights];
     let mut rays = Vec::new();
     let mut slots = Vec::new();
-    for (k, (_, s)) in surfaces.iter().enumerate() {
-        for (l, light) in scene.lights.iter().enumerate() {
+    // Light by light, so consecutive rays (one packet) head for the same light.
+    for (l, light) in scene.lights.iter().enumerate() {
+        for (k, (_, s)) in surfaces.iter().enumerate() {
             if let Some(ray) = shadow_ray(s, light) {
                 rays.push(ray);
                 slots.push(k * n_lights + l);
@@ -172,8 +173,8 @@ fn shadow_visibility(
     }
     counters.shadow_rays += rays.len() as u64;
     if scene.features.translucency {
-        for (ray, slot) in rays.iter().zip(&slots) {
-            vis[*slot] = transmittance(scene, ray);
+        for (t, slot) in transmittances(scene, &rays).into_iter().zip(&slots) {
+            vis[*slot] = t;
         }
     } else {
         let keys = vec![HitKey::START; rays.len()];
@@ -206,26 +207,54 @@ pub fn shadow_ray(s: &Surface, light: &crate::light::Light) -> Option<Ray> {
     })
 }
 
-/// Transmittance along a shadow ray through translucent occluders: the product of (1 - alpha)
-/// of the front material of every surface crossed (a shared edge counted once).
-fn transmittance(scene: &Scene, ray: &Ray) -> f64 {
-    let mut t = 1.0;
-    let mut key = HitKey::START;
-    let mut last_object = u32::MAX;
-    loop {
-        let hit = scene.geometry.intersect(ray, key);
-        if !hit.is_hit() {
-            return t;
-        }
-        let object = scene.object_of(hit.prim);
-        if !(hit.t == key.t && object == last_object) {
-            let m = scene.objects[object as usize].material;
-            t *= 1.0 - scene.materials[m].alpha();
-            if t == 0.0 {
-                return 0.0;
-            }
-        }
-        key = hit.key();
-        last_object = object;
+/// Transmittance along each shadow ray through translucent occluders: the product of
+/// (1 - alpha) of the front material of every surface crossed (a shared edge counted once).
+/// The rays step through their surfaces together, one batch query per layer.
+fn transmittances(scene: &Scene, rays: &[Ray]) -> Vec<f64> {
+    struct State {
+        t: f64,
+        key: HitKey,
+        last_object: u32,
     }
+    let mut state: Vec<State> = rays
+        .iter()
+        .map(|_| State {
+            t: 1.0,
+            key: HitKey::START,
+            last_object: u32::MAX,
+        })
+        .collect();
+    let mut active: Vec<usize> = (0..rays.len()).collect();
+    let (mut batch, mut keys, mut hits) = (Vec::new(), Vec::new(), Vec::new());
+    while !active.is_empty() {
+        batch.clear();
+        batch.extend(active.iter().map(|&i| rays[i]));
+        keys.clear();
+        keys.extend(active.iter().map(|&i| state[i].key));
+        hits.clear();
+        hits.resize(active.len(), Hit::MISS);
+        scene.geometry.intersect_batch(&batch, &keys, &mut hits);
+        active = active
+            .iter()
+            .zip(&hits)
+            .filter_map(|(&i, hit)| {
+                if !hit.is_hit() {
+                    return None;
+                }
+                let st = &mut state[i];
+                let object = scene.object_of(hit.prim);
+                if !(hit.t == st.key.t && object == st.last_object) {
+                    let m = scene.objects[object as usize].material;
+                    st.t *= 1.0 - scene.materials[m].alpha();
+                    if st.t == 0.0 {
+                        return None;
+                    }
+                }
+                st.key = hit.key();
+                st.last_object = object;
+                Some(i)
+            })
+            .collect();
+    }
+    state.into_iter().map(|s| s.t).collect()
 }
