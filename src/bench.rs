@@ -15,7 +15,9 @@
 //!   independent sampler at the same spp, and prints the ratios (> 1: refshade is faster).
 //!
 //! The scenes are read relative to the repository root (`--root`, default the current
-//! directory): benches/scenes/*.toml and scenes/default.toml. The table is Markdown.
+//! directory): benches/scenes/*.toml and scenes/default.toml. `--scene FILE` (with optional
+//! `--spp`, `--width`, `--height`) times one scene instead, for scaling measurements. The
+//! table is Markdown.
 
 use crate::bvh::Traversal;
 use crate::error::{Error, Result};
@@ -33,6 +35,15 @@ pub struct Case {
     /// Relative to the repository root.
     pub scene: &'static str,
     pub spp: u32,
+}
+
+/// A scene of the user's instead of the fixed set (`--scene`), for scaling measurements.
+#[derive(Clone, Debug)]
+pub struct Custom {
+    pub scene: PathBuf,
+    pub spp: Option<u32>,
+    pub width: Option<u32>,
+    pub height: Option<u32>,
 }
 
 /// The fixed set: the headline sphere with and without shadows at 16 and 64 spp, the default
@@ -83,6 +94,8 @@ pub struct BenchOptions {
     pub no_process: bool,
     /// The refshade executable for the whole-process runs.
     pub exe: PathBuf,
+    /// Time this scene instead of the fixed set.
+    pub custom: Option<Custom>,
 }
 
 /// Median, min and max of some timings, seconds.
@@ -166,9 +179,20 @@ pub fn own_peak_bytes() -> u64 {
 }
 
 /// Loads `path` with `spp` samples (a centre-sampled scene becomes jittered, as `--spp` does on
-/// the command line) and the traversal chosen.
-pub fn load(path: &Path, spp: u32, traversal: Traversal) -> Result<Scene> {
+/// the command line), the size given and the traversal chosen.
+pub fn load(
+    path: &Path,
+    spp: u32,
+    size: (Option<u32>, Option<u32>),
+    traversal: Traversal,
+) -> Result<Scene> {
     let mut scene = Scene::load(path)?;
+    if size.0.is_some() || size.1.is_some() {
+        let c = &scene.camera;
+        scene.camera = c
+            .with_size(size.0.unwrap_or(c.width), size.1.unwrap_or(c.height))
+            .map_err(Error::usage)?;
+    }
     let s = &mut scene.settings;
     s.spp = spp;
     if spp > 1 && s.sampler == SamplerKind::Center {
@@ -258,6 +282,9 @@ fn mitsuba(root: &Path, json: &Path, exr: &Path, spp: u32, runs: usize) -> Resul
     })
 }
 
+/// What one table row renders: name, scene path, spp, width, height (None: the scene's).
+type Row = (String, PathBuf, Option<u32>, Option<u32>, Option<u32>);
+
 /// Runs the benchmark and returns the Markdown report.
 pub fn run(opts: &BenchOptions) -> Result<String> {
     let tmp = std::env::temp_dir().join(format!("refshade-bench-{}", std::process::id()));
@@ -288,19 +315,46 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     report.push_str(&rule);
     report.push('\n');
     eprintln!("{header}");
-    for case in CASES.iter().filter(|c| {
-        opts.only
-            .as_ref()
-            .is_none_or(|o| c.name.contains(o.as_str()))
-    }) {
-        let path = opts.root.join(case.scene);
+    let cases: Vec<Row> = match &opts.custom {
+        Some(c) => vec![(
+            c.scene
+                .file_stem()
+                .map_or("scene".into(), |s| s.to_string_lossy().into_owned()),
+            c.scene.clone(),
+            c.spp,
+            c.width,
+            c.height,
+        )],
+        None => CASES
+            .iter()
+            .filter(|c| {
+                opts.only
+                    .as_ref()
+                    .is_none_or(|o| c.name.contains(o.as_str()))
+            })
+            .map(|c| {
+                (
+                    c.name.to_string(),
+                    opts.root.join(c.scene),
+                    Some(c.spp),
+                    None,
+                    None,
+                )
+            })
+            .collect(),
+    };
+    for (name, path, spp, width, height) in cases {
         let start = Instant::now();
-        let scene = load(&path, case.spp, opts.traversal)?;
+        let spp = match spp {
+            Some(n) => n,
+            None => Scene::load(&path)?.settings.spp,
+        };
+        let scene = load(&path, spp, (width, height), opts.traversal)?;
         let load_s = start.elapsed().as_secs_f64();
         let cam = &scene.camera;
-        let samples = cam.width as f64 * cam.height as f64 * case.spp as f64;
+        let samples = cam.width as f64 * cam.height as f64 * spp as f64;
         let r = time_renders(&scene, &ropts, opts.runs)?;
-        let png = tmp.join(format!("{}-{}.png", case.name, case.spp));
+        let png = tmp.join(format!("{name}-{spp}.png"));
         let (process, peak) = if opts.no_process {
             (Timing::default(), 0)
         } else {
@@ -309,11 +363,17 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                     let mut c = Command::new(&opts.exe);
                     c.arg("render").arg(&path).arg("-o").arg(&png).args([
                         "--spp",
-                        &case.spp.to_string(),
+                        &spp.to_string(),
                         "--quiet",
                     ]);
                     if let Some(n) = opts.threads {
                         c.args(["--threads", &n.to_string()]);
+                    }
+                    if let Some(w) = width {
+                        c.args(["--width", &w.to_string()]);
+                    }
+                    if let Some(h) = height {
+                        c.args(["--height", &h.to_string()]);
                     }
                     c
                 },
@@ -322,10 +382,10 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         };
         let mut row = format!(
             "| {} | {}x{} | {} | {} | {:.3} | {} | {:.1} | {} | {:.0} |",
-            case.name,
+            name,
             cam.width,
             cam.height,
-            case.spp,
+            spp,
             scene.geometry.triangle_count(),
             load_s,
             r.cell(),
@@ -334,13 +394,13 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             peak as f64 / (1 << 20) as f64
         );
         if opts.vs_mitsuba {
-            let json = tmp.join(format!("{}.json", case.name));
+            let json = tmp.join(format!("{name}.json"));
             let text = serde_json::to_string(&crate::export::resolved_json(&scene))
                 .map_err(|e| Error::runtime(Some(&json), format!("cannot encode: {e}")))?;
             std::fs::write(&json, text)
                 .map_err(|e| Error::runtime(Some(&json), format!("cannot write: {e}")))?;
-            let exr = tmp.join(format!("{}-{}-mitsuba.exr", case.name, case.spp));
-            match mitsuba(&opts.root, &json, &exr, case.spp, opts.runs) {
+            let exr = tmp.join(format!("{name}-{spp}-mitsuba.exr"));
+            match mitsuba(&opts.root, &json, &exr, spp, opts.runs) {
                 Ok(m) => row.push_str(&format!(
                     " {} | {} | {:.2} | {:.2} |",
                     m.render.cell(),

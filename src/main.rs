@@ -63,6 +63,18 @@ struct BenchArgs {
     /// Also write the table to this file.
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Time this scene file instead of the fixed set.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// With --scene: samples per pixel (default: the scene's).
+    #[arg(long, requires = "scene")]
+    spp: Option<u32>,
+    /// With --scene: image width.
+    #[arg(long, requires = "scene")]
+    width: Option<u32>,
+    /// With --scene: image height.
+    #[arg(long, requires = "scene")]
+    height: Option<u32>,
 }
 
 #[derive(clap::Args)]
@@ -250,6 +262,12 @@ fn run_bench(a: BenchArgs) -> Result<()> {
         vs_mitsuba: a.vs_mitsuba,
         no_process: a.no_process,
         exe,
+        custom: a.scene.map(|scene| refshade::bench::Custom {
+            scene,
+            spp: a.spp,
+            width: a.width,
+            height: a.height,
+        }),
     };
     let report = refshade::bench::run(&opts)?;
     print!("{report}");
