@@ -207,6 +207,11 @@ pub fn shadow_ray(s: &Surface, light: &crate::light::Light) -> Option<Ray> {
     })
 }
 
+/// Transmittance along one shadow ray (see [`transmittances`]).
+fn transmittance(scene: &Scene, ray: &Ray) -> f64 {
+    transmittances(scene, std::slice::from_ref(ray))[0]
+}
+
 /// Transmittance along each shadow ray through translucent occluders: the product of
 /// (1 - alpha) of the front material of every surface crossed (a shared edge counted once).
 /// The rays step through their surfaces together, one batch query per layer.
@@ -257,4 +262,17 @@ fn transmittances(scene: &Scene, rays: &[Ray]) -> Vec<f64> {
             .collect();
     }
     state.into_iter().map(|s| s.t).collect()
+}
+
+/// Light `l`'s shadow factor at surface `s` (1 without shadows): for --debug-pixel.
+pub fn visibility(scene: &Scene, s: &Surface, l: usize) -> f64 {
+    if !scene.features.shadows {
+        return 1.0;
+    }
+    match shadow_ray(s, &scene.lights[l]) {
+        Some(ray) if scene.features.translucency => transmittance(scene, &ray),
+        Some(ray) if scene.geometry.occluded(&ray, HitKey::START) => 0.0,
+        Some(_) => 1.0,
+        None => 1.0,
+    }
 }

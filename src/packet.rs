@@ -10,7 +10,8 @@
 //! - **The same answer as the single-ray traversal, bit for bit.** A query's answer is defined
 //!   by the triangle test alone (the smallest `(t, original id)` after the key), and box culling
 //!   is conservative (the far-plane scale and the culling slack of `bvh.rs`), so the visiting
-//!   order cannot change it. Per lane, the slab test is the single-ray one op for op, and the
+//!   order cannot change it. Per lane, the slab test gives the single-ray test's entry
+//!   distance and verdict (NaN terms dropped, the far plane scaled by `FAR_SCALE`), and the
 //!   watertight test computes the same IEEE operations in the same order (Rust never contracts
 //!   `a * b + c` into an FMA), so a SIMD lane and the scalar code round identically. Lanes whose
 //!   edge functions hit exactly 0 take the scalar test itself (its f64 fallback), and the
@@ -370,8 +371,10 @@ impl<const N: usize> Packet<N> {
         Vec3::new(x, y, z)
     }
 
-    /// The conservative slab test of every lane against `b` ([`QueryRay::slab`] op for op):
-    /// each lane's entry distance, or [`MISSED`] where the lane is not alive or misses.
+    /// The conservative slab test of every lane against `b`, with [`QueryRay::slab`]'s values
+    /// (NaN terms, from a zero direction component with the origin on a slab plane, leave
+    /// their axis unconstrained): each lane's entry distance, or [`MISSED`] where the lane is
+    /// not alive or misses.
     #[inline(always)]
     fn slab(&self, b: &Aabb, alive: &Mask<N>) -> [f32; N] {
         let (lo, hi) = (b.min, b.max);
@@ -853,7 +856,7 @@ mod tests {
     }
 
     #[test]
-    fn packet_slab_test_is_the_single_ray_test_bit_for_bit() {
+    fn packet_slab_test_gives_the_single_ray_entry_distances() {
         // Exact boxes (no padding), zero direction components, origins on slab planes and
         // bounded rays: each lane's entry distance equals QueryRay::slab's, miss for miss.
         let mut r = rng(17);
@@ -903,11 +906,13 @@ mod tests {
             let p = Packet::<16>::new(&rays, &keys);
             let got = p.slab(&b, &[1; 16]);
             for l in 0..16 {
+                // Equal as numbers: the sign of a zero entry distance may differ (glam's
+                // max of -0 and +0), which no comparison sees.
                 let want = QueryRay::new(&rays[l])
                     .and_then(|q| q.slab(&b, p.t_lo[l], p.t_hi[l]))
-                    .map_or(MISSED.to_bits(), f32::to_bits);
-                assert_eq!(got[l].to_bits(), want, "lane {l}: {:?} {b:?}", rays[l]);
-                checked += (want != MISSED.to_bits()) as usize;
+                    .unwrap_or(MISSED);
+                assert_eq!(got[l], want, "lane {l}: {:?} {b:?}", rays[l]);
+                checked += (want != MISSED) as usize;
             }
         }
         assert!(checked > 1000, "{checked}");
