@@ -12,7 +12,7 @@
 use glam::Vec3;
 
 use crate::analytic::AnalyticShape;
-use crate::bvh::{BuildQuality, Bvh};
+use crate::bvh::{BuildQuality, Bvh, Traversal};
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
 
 /// Everything a ray can hit, with one primitive id space.
@@ -48,6 +48,12 @@ impl Geometry {
     /// The triangle accelerator (statistics, node arrays for other traversals).
     pub fn bvh(&self) -> &Bvh {
         &self.bvh
+    }
+
+    /// Chooses the triangle traversal of the batch queries; results do not depend on it
+    /// ([`Bvh::set_traversal`]).
+    pub fn set_traversal(&mut self, traversal: Traversal) {
+        self.bvh.set_traversal(traversal);
     }
 
     /// Triangles given to [`Geometry::new`]; also the id of the first analytic shape.

@@ -13,6 +13,7 @@
 //!        camera.rs  material.rs  light.rs  object.rs (transform.rs, obj.rs, shapes.rs,
 //!        teapot.rs, normals.rs, mesh.rs)
 //!   -> accelerator            geometry.rs     bvh.rs (obvhs nodes, own robust traversal),
+//!                                             packet.rs (8/16-ray SIMD packets),
 //!                                             triangle.rs (watertight test), analytic.rs
 //!   -> camera rays            camera.rs, sampler.rs     one batch per tile and sample index
 //!   -> hit                    ray.rs          (t, primitive) in a total order
@@ -23,7 +24,7 @@
 //!   -> film                   film.rs         box filter, f64 sums in sample order
 //!   -> image files            output.rs       EXR float32 linear / PNG 8-bit sRGB
 //! ```
-//! `render.rs` runs the loop in parallel tiles, `export.rs` writes the resolved scene for the
+//! `render.rs` runs the loop in parallel tiles, `bench.rs` times fixed scenes end to end, `export.rs` writes the resolved scene for the
 //! Mitsuba and OpenGL cross-checks, `debug_pixel.rs` explains one pixel.
 //!
 //! ## Conventions
@@ -37,6 +38,7 @@
 //! - Angles are degrees in scene files (`fov_y_deg`, `cutoff_deg`) and radians inside.
 
 pub mod analytic;
+pub mod bench;
 pub mod bvh;
 pub mod camera;
 pub mod debug_pixel;
@@ -53,6 +55,7 @@ pub mod normals;
 pub mod obj;
 pub mod object;
 pub mod output;
+pub mod packet;
 pub mod ray;
 pub mod render;
 pub mod sampler;
