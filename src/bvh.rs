@@ -457,9 +457,22 @@ impl Bvh {
         if let Traversal::Packet(k) = self.traversal {
             return packet::intersect(k, self, rays, after, hits);
         }
+        self.intersect_scalar(rays, after, hits);
+    }
+
+    /// The single-ray loop of [`Bvh::intersect_batch`] (also the packets' fallback).
+    pub(crate) fn intersect_scalar(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
         let mut stack = Vec::with_capacity(self.stats.depth + 1);
         for ((ray, &a), hit) in rays.iter().zip(after).zip(hits) {
             *hit = self.traverse::<false>(ray, a, &mut stack);
+        }
+    }
+
+    /// The single-ray loop of [`Bvh::occluded_batch`] (also the packets' fallback).
+    pub(crate) fn occluded_scalar(&self, rays: &[Ray], after: &[HitKey], out: &mut [bool]) {
+        let mut stack = Vec::with_capacity(self.stats.depth + 1);
+        for ((ray, &a), o) in rays.iter().zip(after).zip(out) {
+            *o = self.traverse::<true>(ray, a, &mut stack).is_hit();
         }
     }
 
@@ -470,15 +483,12 @@ impl Bvh {
         if let Traversal::Packet(k) = self.traversal {
             return packet::occluded(k, self, rays, after, out);
         }
-        let mut stack = Vec::with_capacity(self.stats.depth + 1);
-        for ((ray, &a), o) in rays.iter().zip(after).zip(out) {
-            *o = self.traverse::<true>(ray, a, &mut stack).is_hit();
-        }
+        self.occluded_scalar(rays, after, out);
     }
 
     /// Stack traversal, nearer child first. With `ANY_HIT` it returns the first accepted hit
     /// it finds (not necessarily the closest).
-    pub(crate) fn traverse<const ANY_HIT: bool>(
+    fn traverse<const ANY_HIT: bool>(
         &self,
         ray: &Ray,
         after: HitKey,

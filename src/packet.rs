@@ -79,16 +79,50 @@ pub(crate) fn intersect(
     hits: &mut [Hit],
 ) {
     debug_assert!(kernel.available());
+    let mut deferred = Vec::new();
+    let n = dispatch::<false>(kernel, bvh, rays, after, hits, &mut deferred);
+    for &c in &deferred {
+        let r = c as usize * n..(c as usize * n + n).min(rays.len());
+        bvh.intersect_scalar(&rays[r.clone()], &after[r.clone()], &mut hits[r]);
+    }
+}
+
+/// Runs `kernel`; returns its lane count. Incoherent packets are left out and their chunk
+/// indices put in `deferred`, for the caller's single-ray loop: that loop then runs outside
+/// the `#[target_feature]` kernel, as the same code as [`Traversal::Scalar`] (called from
+/// inside the AVX-512 kernel it ran about twice as slow).
+///
+/// [`Traversal::Scalar`]: crate::bvh::Traversal::Scalar
+fn dispatch<const ANY_HIT: bool>(
+    kernel: Kernel,
+    bvh: &Bvh,
+    rays: &[Ray],
+    after: &[HitKey],
+    hits: &mut [Hit],
+    deferred: &mut Vec<u32>,
+) -> usize {
     match kernel {
-        Kernel::Portable8 => run::<8, false>(bvh, rays, after, hits),
+        Kernel::Portable8 => {
+            run::<8, ANY_HIT>(bvh, rays, after, hits, deferred);
+            8
+        }
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: the caller checked `kernel.available()`: the CPU has these features.
-        Kernel::Avx2x8 => unsafe { x86::run_avx2::<false>(bvh, rays, after, hits) },
+        Kernel::Avx2x8 => {
+            // SAFETY: the caller checked `kernel.available()`: the CPU has these features.
+            unsafe { x86::run_avx2::<ANY_HIT>(bvh, rays, after, hits, deferred) };
+            8
+        }
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Kernel::Avx512x16 => unsafe { x86::run_avx512::<false>(bvh, rays, after, hits) },
+        Kernel::Avx512x16 => {
+            // SAFETY: as above.
+            unsafe { x86::run_avx512::<ANY_HIT>(bvh, rays, after, hits, deferred) };
+            16
+        }
         #[cfg(not(target_arch = "x86_64"))]
-        _ => run::<8, false>(bvh, rays, after, hits),
+        _ => {
+            run::<8, ANY_HIT>(bvh, rays, after, hits, deferred);
+            8
+        }
     }
 }
 
@@ -105,25 +139,21 @@ pub(crate) fn occluded(
     // chunk so no per-call allocation grows with the batch.
     const CHUNK: usize = 256;
     let mut hits = [Hit::MISS; CHUNK];
+    let mut deferred = Vec::new();
     for ((r, a), o) in rays
         .chunks(CHUNK)
         .zip(after.chunks(CHUNK))
         .zip(out.chunks_mut(CHUNK))
     {
         let h = &mut hits[..r.len()];
-        match kernel {
-            Kernel::Portable8 => run::<8, true>(bvh, r, a, h),
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: the caller checked `kernel.available()`.
-            Kernel::Avx2x8 => unsafe { x86::run_avx2::<true>(bvh, r, a, h) },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
-            Kernel::Avx512x16 => unsafe { x86::run_avx512::<true>(bvh, r, a, h) },
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => run::<8, true>(bvh, r, a, h),
-        }
+        deferred.clear();
+        let n = dispatch::<true>(kernel, bvh, r, a, h, &mut deferred);
         for (o, h) in o.iter_mut().zip(h.iter()) {
             *o = h.is_hit();
+        }
+        for &c in &deferred {
+            let s = c as usize * n..(c as usize * n + n).min(r.len());
+            bvh.occluded_scalar(&r[s.clone()], &a[s.clone()], &mut o[s]);
         }
     }
 }
@@ -138,8 +168,9 @@ mod x86 {
         rays: &[Ray],
         after: &[HitKey],
         hits: &mut [Hit],
+        deferred: &mut Vec<u32>,
     ) {
-        run::<8, ANY_HIT>(bvh, rays, after, hits)
+        run::<8, ANY_HIT>(bvh, rays, after, hits, deferred)
     }
 
     #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
@@ -148,8 +179,9 @@ mod x86 {
         rays: &[Ray],
         after: &[HitKey],
         hits: &mut [Hit],
+        deferred: &mut Vec<u32>,
     ) {
-        run::<16, ANY_HIT>(bvh, rays, after, hits)
+        run::<16, ANY_HIT>(bvh, rays, after, hits, deferred)
     }
 }
 
@@ -583,25 +615,29 @@ thread_local! {
     static FORCE_PACKETS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// The driver: packets of `N` consecutive rays; incoherent ones one ray at a time.
+/// The driver: packets of `N` consecutive rays; incoherent ones are left to the caller
+/// (their chunk indices in `deferred`).
 #[inline(always)]
 fn run<const N: usize, const ANY_HIT: bool>(
     bvh: &Bvh,
     rays: &[Ray],
     after: &[HitKey],
     hits: &mut [Hit],
+    deferred: &mut Vec<u32>,
 ) {
     assert!(N <= 32);
     assert_eq!(rays.len(), after.len());
     assert_eq!(rays.len(), hits.len());
     let mut stack: Vec<Entry<N>> = Vec::with_capacity(bvh.stats().depth + 2);
-    let mut single: Vec<(u32, f32)> = Vec::new();
-    for ((r, a), h) in rays.chunks(N).zip(after.chunks(N)).zip(hits.chunks_mut(N)) {
+    for (c, ((r, a), h)) in rays
+        .chunks(N)
+        .zip(after.chunks(N))
+        .zip(hits.chunks_mut(N))
+        .enumerate()
+    {
         let mut p = Packet::<N>::new(r, a);
         if !p.coherent() {
-            for ((ray, &key), hit) in r.iter().zip(a).zip(h.iter_mut()) {
-                *hit = bvh.traverse::<ANY_HIT>(ray, key, &mut single);
-            }
+            deferred.push(c as u32);
             continue;
         }
         traverse::<N, ANY_HIT>(bvh, &mut p, &mut stack);
