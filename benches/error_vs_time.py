@@ -3,7 +3,8 @@
 
     python3 benches/error_vs_time.py [REFSHADE] > results/perf/error_vs_time.csv
 
-Both render benches/scenes/sphere100k.toml (no shadows) with independent samples at
+Both render benches/scenes/sphere100k.toml (no shadows, clamp = "none": Mitsuba renders
+HDR) with independent samples at
 1, 4, 16 and 64 spp; RMSE (RGB, linear) is taken against one refshade reference at 1024 spp
 (jittered, another seed), whose own noise is 1/16 of the 64-spp variance. Times are render
 alone after a warm-up, the median of 3: `refshade bench --scene ... --no-process` and
@@ -51,6 +52,8 @@ def main():
     reference = read_exr(ref)
     js = os.path.join(tmp, 'scene.json')
     subprocess.run([exe, 'export', SCENE, '-o', js], check=True)
+    subprocess.run([sys.executable, os.path.join(HERE, 'mitsuba_time.py'), js, '--hdr', js],
+                   check=True)
     print('renderer,spp,seconds,rmse')
     for spp in SPPS:
         img = os.path.join(tmp, f'r{spp}.exr')

@@ -3,10 +3,13 @@
 bridge), for `refshade bench --vs-mitsuba`.
 
     python3 benches/mitsuba_time.py SCENE.json --spp N [--runs 5] [--seed 0]
+    python3 benches/mitsuba_time.py SCENE.json --hdr OUT.json [--width W --height H]
 
-One warm-up render (it also compiles the kernels), then --runs timed renders with the
-`independent` sampler in this process. Prints one JSON line:
-{"seconds": [...], "median": s, "width": w, "height": h, "spp": n}.
+The scene is built once (tests/mitsuba/render.py build_scene); then one warm-up mi.render
+(it also compiles the kernels) and --runs timed mi.render calls with the `independent`
+sampler and one seed (a new seed would recompile), as measured.md does. Prints one JSON
+line: {"seconds": [...], "median": s}. --hdr writes the scene with render.clamp = "none"
+(Mitsuba renders HDR only) and optionally another image size, and exits.
 """
 
 import argparse
@@ -16,6 +19,8 @@ import statistics
 import sys
 import time
 
+import numpy as np
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..', 'tests', 'mitsuba'))
 import render as bridge  # noqa: E402
@@ -24,20 +29,34 @@ import render as bridge  # noqa: E402
 def main():
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('scene')
-    p.add_argument('--spp', type=int, required=True)
+    p.add_argument('--spp', type=int)
     p.add_argument('--runs', type=int, default=5)
     p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--hdr')
+    p.add_argument('--width', type=int)
+    p.add_argument('--height', type=int)
     a = p.parse_args()
+    if a.hdr:
+        with open(a.scene) as f:
+            doc = json.load(f)
+        doc['render']['clamp'] = 'none'
+        if a.width:
+            doc['camera']['width'] = a.width
+        if a.height:
+            doc['camera']['height'] = a.height
+        with open(a.hdr, 'w') as f:
+            json.dump(doc, f)
+        return
+    mi = bridge.init_mitsuba()
     doc = bridge.load_scene(a.scene)
-    bridge.render(doc, a.spp, 'independent', a.seed)
+    scene = bridge.build_scene(doc, a.spp, 'independent', a.seed)
+    np.array(mi.render(scene, spp=a.spp, seed=a.seed))
     seconds = []
-    for i in range(a.runs):
+    for _ in range(a.runs):
         start = time.perf_counter()
-        rgba, _ = bridge.render(doc, a.spp, 'independent', a.seed + 1 + i)
+        np.array(mi.render(scene, spp=a.spp, seed=a.seed))
         seconds.append(time.perf_counter() - start)
-    print(json.dumps({'seconds': seconds, 'median': statistics.median(seconds),
-                      'width': int(rgba.shape[1]), 'height': int(rgba.shape[0]),
-                      'spp': a.spp}))
+    print(json.dumps({'seconds': seconds, 'median': statistics.median(seconds)}))
 
 
 if __name__ == '__main__':

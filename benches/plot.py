@@ -77,7 +77,7 @@ def error_vs_time():
     ax.set_xscale('log')
     ax.set_yscale('log')
     ax.set_xlabel('render seconds (after a warm-up)')
-    ax.set_ylabel('RMSE against a 4096-spp reference')
+    ax.set_ylabel('RMSE against a 1024-spp refshade reference')
     ax.set_title('headline sphere, 512 x 512, independent samples')
     ax.grid(True, which='both', alpha=0.3)
     ax.legend()

@@ -343,25 +343,38 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             })
             .collect(),
     };
-    for (name, path, spp, width, height) in cases {
-        let start = Instant::now();
+    // Phase 1, before this process has loaded any scene: every child process. A child's
+    // ru_maxrss starts from its parent's high-water mark (Linux carries it over exec), so the
+    // parent must stay small while the children run.
+    let mut children = Vec::new();
+    for (name, path, spp, width, height) in &cases {
         let spp = match spp {
-            Some(n) => n,
-            None => Scene::load(&path)?.settings.spp,
+            Some(n) => *n,
+            None => crate::scene_file::parse(
+                &std::fs::read_to_string(path)
+                    .map_err(|e| Error::input(path, format!("cannot read: {e}")))?,
+            )
+            .map_err(|e| Error::input(path, e))?
+            .render
+            .spp
+            .unwrap_or(1),
         };
-        let scene = load(&path, spp, (width, height), opts.traversal)?;
-        let load_s = start.elapsed().as_secs_f64();
-        let cam = &scene.camera;
-        let samples = cam.width as f64 * cam.height as f64 * spp as f64;
-        let r = time_renders(&scene, &ropts, opts.runs)?;
         let png = tmp.join(format!("{name}-{spp}.png"));
+        let size_args = |c: &mut Command| {
+            if let Some(w) = width {
+                c.args(["--width", &w.to_string()]);
+            }
+            if let Some(h) = height {
+                c.args(["--height", &h.to_string()]);
+            }
+        };
         let (process, peak) = if opts.no_process {
             (Timing::default(), 0)
         } else {
             time_processes(
                 || {
                     let mut c = Command::new(&opts.exe);
-                    c.arg("render").arg(&path).arg("-o").arg(&png).args([
+                    c.arg("render").arg(path).arg("-o").arg(&png).args([
                         "--spp",
                         &spp.to_string(),
                         "--quiet",
@@ -369,17 +382,57 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                     if let Some(n) = opts.threads {
                         c.args(["--threads", &n.to_string()]);
                     }
-                    if let Some(w) = width {
-                        c.args(["--width", &w.to_string()]);
-                    }
-                    if let Some(h) = height {
-                        c.args(["--height", &h.to_string()]);
-                    }
+                    size_args(&mut c);
                     c
                 },
                 opts.runs,
             )?
         };
+        let mitsuba_result = if opts.vs_mitsuba {
+            let json = tmp.join(format!("{name}.json"));
+            let out = Command::new(&opts.exe)
+                .arg("export")
+                .arg(path)
+                .arg("-o")
+                .arg(&json)
+                .status();
+            if !matches!(out, Ok(s) if s.success()) {
+                return Err(Error::runtime(Some(path), "refshade export failed"));
+            }
+            // Mitsuba renders HDR only (tests/mitsuba/README.md): time it unclamped (the clamp
+            // itself costs refshade nothing measurable). Edited by a child, so this process
+            // stays small.
+            let mut hdr = Command::new("python3");
+            hdr.arg(opts.root.join("benches/mitsuba_time.py"))
+                .arg(&json)
+                .arg("--hdr")
+                .arg(&json);
+            if let Some(w) = width {
+                hdr.args(["--width", &w.to_string()]);
+            }
+            if let Some(h) = height {
+                hdr.args(["--height", &h.to_string()]);
+            }
+            if !matches!(hdr.status(), Ok(s) if s.success()) {
+                return Err(Error::runtime(Some(&json), "mitsuba_time.py --hdr failed"));
+            }
+            let exr = tmp.join(format!("{name}-{spp}-mitsuba.exr"));
+            Some(mitsuba(&opts.root, &json, &exr, spp, opts.runs))
+        } else {
+            None
+        };
+        children.push((spp, process, peak, mitsuba_result));
+    }
+    let floor = own_peak_bytes();
+
+    // Phase 2: the renders in this process.
+    for ((name, path, _, width, height), (spp, process, peak, m)) in cases.iter().zip(children) {
+        let start = Instant::now();
+        let scene = load(path, spp, (*width, *height), opts.traversal)?;
+        let load_s = start.elapsed().as_secs_f64();
+        let cam = &scene.camera;
+        let samples = cam.width as f64 * cam.height as f64 * spp as f64;
+        let r = time_renders(&scene, &ropts, opts.runs)?;
         let mut row = format!(
             "| {} | {}x{} | {} | {} | {:.3} | {} | {:.1} | {} | {:.0} |",
             name,
@@ -393,28 +446,31 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             process.cell(),
             peak as f64 / (1 << 20) as f64
         );
-        if opts.vs_mitsuba {
-            let json = tmp.join(format!("{name}.json"));
-            let text = serde_json::to_string(&crate::export::resolved_json(&scene))
-                .map_err(|e| Error::runtime(Some(&json), format!("cannot encode: {e}")))?;
-            std::fs::write(&json, text)
-                .map_err(|e| Error::runtime(Some(&json), format!("cannot write: {e}")))?;
-            let exr = tmp.join(format!("{name}-{spp}-mitsuba.exr"));
-            match mitsuba(&opts.root, &json, &exr, spp, opts.runs) {
-                Ok(m) => row.push_str(&format!(
-                    " {} | {} | {:.2} | {:.2} |",
-                    m.render.cell(),
-                    m.process.cell(),
-                    m.render.median / r.median,
-                    m.process.median / process.median
-                )),
-                Err(e) => row.push_str(&format!(" not measured: {e} | | | |")),
+        match m {
+            Some(Ok(m)) => row.push_str(&format!(
+                " {} | {} | {:.2} | {:.2} |",
+                m.render.cell(),
+                m.process.cell(),
+                m.render.median / r.median,
+                m.process.median / process.median
+            )),
+            Some(Err(e)) => {
+                let e = e.to_string();
+                let last = e.lines().last().unwrap_or("").to_string();
+                row.push_str(&format!(" not measured: {last} | | | |"));
             }
+            None => {}
         }
         eprintln!("{row}");
         report.push_str(&row);
         report.push('\n');
     }
+    report.push_str(&format!(
+        "
+peak MB: the child's ru_maxrss; it cannot read below this process's own peak while \
+         the children ran, {:.0} MB.\n",
+        floor as f64 / (1 << 20) as f64
+    ));
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(report)
 }
