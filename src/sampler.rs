@@ -95,6 +95,17 @@ pub fn hash64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The SplitMix64 stream from `seed` as uniform f64 in [0, 1) (53 bits): a fixed, seeded
+/// sequence for tests and benchmarks, with no external RNG.
+pub fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        let z = hash64(s);
+        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

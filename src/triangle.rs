@@ -288,15 +288,8 @@ mod tests {
 
     #[test]
     fn f32_test_agrees_with_the_f64_oracle_away_from_edges() {
-        // splitmix64: a fixed stream, no external RNG.
-        let mut s = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = move || {
-            s = s.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = s;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut stream = crate::sampler::uniform_stream(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || stream() * 2.0 - 1.0;
         let mut compared = 0;
         for _ in 0..20_000 {
             let tri = [(); 3].map(|_| Vec3::new(next() as f32, next() as f32, next() as f32));

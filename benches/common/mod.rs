@@ -54,17 +54,7 @@ pub fn camera_batches(cam: &Camera) -> Vec<Vec<Ray>> {
     batches
 }
 
-/// splitmix64 in [0, 1).
-pub fn rng(seed: u64) -> impl FnMut() -> f64 {
-    let mut s = seed;
-    move || {
-        s = s.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+pub use refshade::sampler::uniform_stream as rng;
 
 /// Incoherent rays: origins uniform in [-1.5, 1.5]^3, directions uniform on the sphere, in
 /// batches of 256 (the size of a tile's batch).
