@@ -19,7 +19,7 @@
 //! `--spp`, `--width`, `--height`) times one scene instead, for scaling measurements. The
 //! table is Markdown.
 
-use crate::bvh::Traversal;
+use crate::bvh::{BuildQuality, Traversal};
 use crate::error::{Error, Result};
 use crate::render::{RenderOptions, render};
 use crate::sampler::SamplerKind;
@@ -89,6 +89,8 @@ pub struct BenchOptions {
     /// Only cases whose name contains this.
     pub only: Option<String>,
     pub traversal: Traversal,
+    /// The BVH preset of every refshade run (render alone and whole process).
+    pub bvh: BuildQuality,
     pub vs_mitsuba: bool,
     /// Skip the whole-process timings.
     pub no_process: bool,
@@ -185,8 +187,9 @@ pub fn load(
     spp: u32,
     size: (Option<u32>, Option<u32>),
     traversal: Traversal,
+    bvh: BuildQuality,
 ) -> Result<Scene> {
-    let mut scene = Scene::load(path)?;
+    let mut scene = Scene::load_with(path, bvh)?;
     if size.0.is_some() || size.1.is_some() {
         let c = &scene.camera;
         scene.camera = c
@@ -296,8 +299,9 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     };
     let mut report = String::new();
     report.push_str(&format!(
-        "traversal: {}, threads: {}, runs: {} (after one warm-up)\n\n",
+        "traversal: {}, BVH preset: {}, threads: {}, runs: {} (after one warm-up)\n\n",
         opts.traversal.resolve().name(),
+        opts.bvh.name(),
         opts.threads.map_or_else(
             || rayon::current_num_threads().to_string(),
             |n| n.to_string()
@@ -378,6 +382,8 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                         "--spp",
                         &spp.to_string(),
                         "--quiet",
+                        "--bvh",
+                        opts.bvh.name(),
                     ]);
                     if let Some(n) = opts.threads {
                         c.args(["--threads", &n.to_string()]);
@@ -428,7 +434,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     // Phase 2: the renders in this process.
     for ((name, path, _, width, height), (spp, process, peak, m)) in cases.iter().zip(children) {
         let start = Instant::now();
-        let scene = load(path, spp, (*width, *height), opts.traversal)?;
+        let scene = load(path, spp, (*width, *height), opts.traversal, opts.bvh)?;
         let load_s = start.elapsed().as_secs_f64();
         let cam = &scene.camera;
         let samples = cam.width as f64 * cam.height as f64 * spp as f64;

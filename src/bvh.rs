@@ -90,7 +90,12 @@ impl BuildQuality {
         p
     }
 
-    /// The name used in scene files and statistics.
+    /// The preset called `name` (see [`BuildQuality::name`]).
+    pub fn from_name(name: &str) -> Option<BuildQuality> {
+        BuildQuality::ALL.into_iter().find(|q| q.name() == name)
+    }
+
+    /// The name used on the command line and in statistics.
     pub fn name(self) -> &'static str {
         match self {
             BuildQuality::VeryFast => "very_fast",

@@ -17,7 +17,7 @@
 
 use crate::lighting;
 use crate::ray::{Hit, HitKey, Ray};
-use crate::scene::Scene;
+use crate::scene::{Scene, Settings};
 use crate::shading::{self, BackFaces, ClampMode};
 use crate::surface::{Surface, surface};
 use glam::{DVec3, DVec4};
@@ -58,135 +58,208 @@ struct Path {
     last_object: u32,
 }
 
-/// Traces `rays` and writes each one's premultiplied RGBA to `out`.
+impl Path {
+    const START: Path = Path {
+        key: HitKey::START,
+        color: DVec3::ZERO,
+        transmittance: 1.0,
+        depth: 0,
+        last_object: u32::MAX,
+    };
+}
+
+/// The buffers of [`Tracer::trace_batch`], kept from batch to batch (one tile traces one batch
+/// per sample index): tracing a batch allocates nothing once they have grown to its size.
+#[derive(Default)]
+pub struct Tracer {
+    paths: Vec<Path>,
+    /// Indices (into the batch) of the rays still going, ascending.
+    active: Vec<u32>,
+    next: Vec<u32>,
+    /// `HitKey::START` for every ray: the first layer's keys.
+    start_keys: Vec<HitKey>,
+    layer_rays: Vec<Ray>,
+    layer_keys: Vec<HitKey>,
+    hits: Vec<Hit>,
+    /// Surfaces waiting for their shadow rays (shadows only), with their ray's index.
+    pending: Vec<(u32, Surface)>,
+    visibility: Vec<f64>,
+    shadow_rays: Vec<Ray>,
+    shadow_slots: Vec<u32>,
+    blocked: Vec<bool>,
+}
+
+/// Traces `rays` and writes each one's premultiplied RGBA to `out` (a one-off [`Tracer`]).
 pub fn trace_batch(scene: &Scene, rays: &[Ray], out: &mut [DVec4], counters: &mut Counters) {
-    let settings = &scene.settings;
-    let mut paths = vec![
-        Path {
-            key: HitKey::START,
-            color: DVec3::ZERO,
-            transmittance: 1.0,
-            depth: 0,
-            last_object: u32::MAX,
-        };
-        rays.len()
-    ];
-    let mut active: Vec<usize> = (0..rays.len()).collect();
-    let mut batch_rays = Vec::with_capacity(rays.len());
-    let mut batch_keys = Vec::with_capacity(rays.len());
-    let mut hits = Vec::with_capacity(rays.len());
-    let mut first = true;
-    while !active.is_empty() {
-        batch_rays.clear();
-        batch_keys.clear();
-        batch_rays.extend(active.iter().map(|&i| rays[i]));
-        batch_keys.extend(active.iter().map(|&i| paths[i].key));
-        hits.clear();
-        hits.resize(active.len(), Hit::MISS);
-        scene
-            .geometry
-            .intersect_batch(&batch_rays, &batch_keys, &mut hits);
-        if first {
-            counters.camera_rays += active.len() as u64;
-            first = false;
-        } else {
-            counters.continuation_rays += active.len() as u64;
-        }
+    Tracer::default().trace_batch(scene, rays, out, counters);
+}
 
-        // Surfaces to shade; the others either left the scene or are skipped.
-        let mut shade_list: Vec<(usize, Surface)> = Vec::with_capacity(active.len());
-        let mut next = Vec::new();
-        for (j, &i) in active.iter().enumerate() {
-            let hit = &hits[j];
-            if !hit.is_hit() {
-                continue;
-            }
-            let path = &mut paths[i];
-            let s = surface(scene, &rays[i], hit);
-            let duplicate = hit.t == path.key.t && s.object == path.last_object;
-            path.key = hit.key();
-            // A ray through a shared edge meets both triangles at the same t: count the
-            // surface once (hard-cases A2). Culled back faces are passed through.
-            if duplicate || (settings.back_faces == BackFaces::Cull && !s.front) {
-                next.push(i);
-                continue;
-            }
-            shade_list.push((i, s));
+impl Tracer {
+    /// Traces `rays` and writes each one's premultiplied RGBA to `out`.
+    pub fn trace_batch(
+        &mut self,
+        scene: &Scene,
+        rays: &[Ray],
+        out: &mut [DVec4],
+        counters: &mut Counters,
+    ) {
+        let settings = &scene.settings;
+        let n = rays.len();
+        self.paths.clear();
+        self.paths.resize(n, Path::START);
+        if self.start_keys.len() < n {
+            self.start_keys.resize(n, HitKey::START);
         }
-
-        let n_lights = scene.lights.len();
-        let visibility = if scene.features.shadows {
-            shadow_visibility(scene, &shade_list, counters)
-        } else {
-            Vec::new()
-        };
-        for (k, (i, s)) in shade_list.iter().enumerate() {
-            let vis = |l: usize| {
-                if visibility.is_empty() {
-                    1.0
-                } else {
-                    visibility[k * n_lights + l]
+        self.active.clear();
+        let mut first = true;
+        loop {
+            // The first layer is every ray from the start: no copies. Later layers gather
+            // the continuing rays and their keys.
+            let (layer_rays, layer_keys): (&[Ray], &[HitKey]) = if first {
+                (rays, &self.start_keys[..n])
+            } else {
+                if self.active.is_empty() {
+                    break;
                 }
+                self.layer_rays.clear();
+                self.layer_keys.clear();
+                for &i in &self.active {
+                    self.layer_rays.push(rays[i as usize]);
+                    self.layer_keys.push(self.paths[i as usize].key);
+                }
+                (&self.layer_rays, &self.layer_keys)
             };
-            let mut c = shading::fragment(scene, s, &vis);
-            if settings.clamp == ClampMode::Output {
-                c = shading::clamp01(c);
+            let m = layer_rays.len();
+            self.hits.clear();
+            self.hits.resize(m, Hit::MISS);
+            scene
+                .geometry
+                .intersect_batch(layer_rays, layer_keys, &mut self.hits);
+            if first {
+                counters.camera_rays += m as u64;
+            } else {
+                counters.continuation_rays += m as u64;
             }
-            let path = &mut paths[*i];
-            let alpha = c.w.clamp(0.0, 1.0);
-            path.color += path.transmittance * alpha * c.truncate();
-            path.transmittance *= 1.0 - alpha;
-            path.depth += 1;
-            path.last_object = s.object;
-            if path.transmittance > 0.0 && path.depth < settings.max_depth {
-                next.push(*i);
+
+            self.next.clear();
+            self.pending.clear();
+            for j in 0..m {
+                let hit = self.hits[j];
+                if !hit.is_hit() {
+                    continue;
+                }
+                let i = if first { j as u32 } else { self.active[j] };
+                let ray = &rays[i as usize];
+                let path = &mut self.paths[i as usize];
+                let s = surface(scene, ray, &hit);
+                let duplicate = hit.t == path.key.t && s.object == path.last_object;
+                path.key = hit.key();
+                // A ray through a shared edge meets both triangles at the same t: count the
+                // surface once (hard-cases A2). Culled back faces are passed through.
+                if duplicate || (settings.back_faces == BackFaces::Cull && !s.front) {
+                    self.next.push(i);
+                } else if scene.features.shadows {
+                    self.pending.push((i, s));
+                } else {
+                    // Without shadows a surface is shaded at once, never stored.
+                    let c = shading::fragment(scene, &s, &|_| 1.0);
+                    composite(settings, path, &s, c, &mut self.next, i);
+                }
+            }
+            if scene.features.shadows {
+                self.shadow_visibility(scene, counters);
+                let n_lights = scene.lights.len();
+                for (k, (i, s)) in self.pending.iter().enumerate() {
+                    let vis = &self.visibility[k * n_lights..(k + 1) * n_lights];
+                    let c = shading::fragment(scene, s, &|l| vis[l]);
+                    composite(
+                        settings,
+                        &mut self.paths[*i as usize],
+                        s,
+                        c,
+                        &mut self.next,
+                        *i,
+                    );
+                }
+            }
+            self.next.sort_unstable();
+            std::mem::swap(&mut self.active, &mut self.next);
+            first = false;
+        }
+        let bg = settings.background;
+        for (o, p) in out.iter_mut().zip(&self.paths) {
+            let t = p.transmittance;
+            *o = (p.color + t * bg.w * bg.truncate()).extend(1.0 - t + t * bg.w);
+        }
+    }
+
+    /// Shadow factor of every (pending surface, light) pair into `self.visibility`,
+    /// row-major by surface.
+    fn shadow_visibility(&mut self, scene: &Scene, counters: &mut Counters) {
+        let n_lights = scene.lights.len();
+        self.visibility.clear();
+        self.visibility.resize(self.pending.len() * n_lights, 1.0);
+        self.shadow_rays.clear();
+        self.shadow_slots.clear();
+        // Light by light, so consecutive rays (one packet) head for the same light.
+        for (l, light) in scene.lights.iter().enumerate() {
+            for (k, (_, s)) in self.pending.iter().enumerate() {
+                if let Some(ray) = shadow_ray(s, light) {
+                    self.shadow_rays.push(ray);
+                    self.shadow_slots.push((k * n_lights + l) as u32);
+                }
             }
         }
-        next.sort_unstable();
-        active = next;
-    }
-    let bg = settings.background;
-    for (o, p) in out.iter_mut().zip(&paths) {
-        let t = p.transmittance;
-        *o = (p.color + t * bg.w * bg.truncate()).extend(1.0 - t + t * bg.w);
+        let m = self.shadow_rays.len();
+        counters.shadow_rays += m as u64;
+        if scene.features.translucency {
+            for (t, &slot) in transmittances(scene, &self.shadow_rays)
+                .into_iter()
+                .zip(&self.shadow_slots)
+            {
+                self.visibility[slot as usize] = t;
+            }
+        } else {
+            if self.start_keys.len() < m {
+                self.start_keys.resize(m, HitKey::START);
+            }
+            self.blocked.clear();
+            self.blocked.resize(m, false);
+            scene.geometry.occluded_batch(
+                &self.shadow_rays,
+                &self.start_keys[..m],
+                &mut self.blocked,
+            );
+            for (&b, &slot) in self.blocked.iter().zip(&self.shadow_slots) {
+                if b {
+                    self.visibility[slot as usize] = 0.0;
+                }
+            }
+        }
     }
 }
 
-/// Shadow factor of every (surface, light) pair, row-major by surface.
-fn shadow_visibility(
-    scene: &Scene,
-    surfaces: &[(usize, Surface)],
-    counters: &mut Counters,
-) -> Vec<f64> {
-    let n_lights = scene.lights.len();
-    let mut vis = vec![1.0; surfaces.len() * n_lights];
-    let mut rays = Vec::new();
-    let mut slots = Vec::new();
-    // Light by light, so consecutive rays (one packet) head for the same light.
-    for (l, light) in scene.lights.iter().enumerate() {
-        for (k, (_, s)) in surfaces.iter().enumerate() {
-            if let Some(ray) = shadow_ray(s, light) {
-                rays.push(ray);
-                slots.push(k * n_lights + l);
-            }
-        }
+/// Adds fragment colour `c` of surface `s` to `path` front to back ("over"), and queues ray
+/// `i` in `next` while light still passes and the depth limit allows.
+fn composite(
+    settings: &Settings,
+    path: &mut Path,
+    s: &Surface,
+    mut c: DVec4,
+    next: &mut Vec<u32>,
+    i: u32,
+) {
+    if settings.clamp == ClampMode::Output {
+        c = shading::clamp01(c);
     }
-    counters.shadow_rays += rays.len() as u64;
-    if scene.features.translucency {
-        for (t, slot) in transmittances(scene, &rays).into_iter().zip(&slots) {
-            vis[*slot] = t;
-        }
-    } else {
-        let keys = vec![HitKey::START; rays.len()];
-        let mut blocked = vec![false; rays.len()];
-        scene.geometry.occluded_batch(&rays, &keys, &mut blocked);
-        for (b, slot) in blocked.iter().zip(&slots) {
-            if *b {
-                vis[*slot] = 0.0;
-            }
-        }
+    let alpha = c.w.clamp(0.0, 1.0);
+    path.color += path.transmittance * alpha * c.truncate();
+    path.transmittance *= 1.0 - alpha;
+    path.depth += 1;
+    path.last_object = s.object;
+    if path.transmittance > 0.0 && path.depth < settings.max_depth {
+        next.push(i);
     }
-    vis
 }
 
 /// The ray from surface `s` toward `light`, starting just off the surface on the light's side;

@@ -1,6 +1,7 @@
 //! The `refshade` command line.
 
 use clap::{Parser, Subcommand};
+use refshade::bvh::BuildQuality;
 use refshade::error::{Error, Result};
 use refshade::output::{self, Encoding8};
 use refshade::render::{RenderOptions, render};
@@ -51,6 +52,9 @@ struct BenchArgs {
     /// depend on it; the whole-process runs always use auto).
     #[arg(long, default_value = "auto")]
     traversal: String,
+    /// BVH build preset: very_fast, fast, medium or slow (the image does not depend on it).
+    #[arg(long, default_value = BuildQuality::default().name())]
+    bvh: String,
     /// Also render every scene with Mitsuba 3 (tests/mitsuba) and print the ratios.
     #[arg(long)]
     vs_mitsuba: bool,
@@ -104,6 +108,9 @@ struct RenderArgs {
     /// Sampler: center, grid, jittered or random (overrides render.sampler).
     #[arg(long)]
     sampler: Option<String>,
+    /// BVH build preset: very_fast, fast, medium or slow (the image does not depend on it).
+    #[arg(long, default_value = BuildQuality::default().name())]
+    bvh: String,
     /// Tile side in pixels. The image does not depend on it.
     #[arg(long, default_value_t = 16)]
     tile_size: u32,
@@ -144,7 +151,7 @@ fn run_render(a: RenderArgs) -> Result<()> {
     });
     // Check the output name before the (possibly long) render.
     output::format_of(&out)?;
-    let mut scene = Scene::load(&a.scene)?;
+    let mut scene = Scene::load_with(&a.scene, bvh_quality(&a.bvh)?)?;
     apply_overrides(&mut scene, &a)?;
     for w in &scene.warnings {
         eprintln!("refshade: warning: {w}");
@@ -215,6 +222,14 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
+fn bvh_quality(name: &str) -> Result<BuildQuality> {
+    BuildQuality::from_name(name).ok_or_else(|| {
+        Error::usage(format!(
+            "--bvh {name}: not one of very_fast, fast, medium, slow"
+        ))
+    })
+}
+
 fn parse_xy(s: &str, scene: &Scene) -> Result<(u32, u32)> {
     let bad = || {
         Error::usage(format!(
@@ -260,6 +275,7 @@ fn run_bench(a: BenchArgs) -> Result<()> {
         threads: a.threads,
         only: a.only,
         traversal,
+        bvh: bvh_quality(&a.bvh)?,
         vs_mitsuba: a.vs_mitsuba,
         no_process: a.no_process,
         exe,

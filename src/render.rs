@@ -7,7 +7,7 @@
 
 use crate::error::{Error, Result};
 use crate::film::{Channel, Image, LayerData, PixelSum};
-use crate::integrator::{Counters, trace_batch};
+use crate::integrator::{Counters, Tracer};
 use crate::ray::{HitKey, Ray};
 use crate::scene::{Layer, Scene};
 use crate::shading::BackFaces;
@@ -189,6 +189,7 @@ fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
     let mut rays = Vec::with_capacity(n);
     let mut out = vec![DVec4::ZERO; n];
     let mut counters = Counters::default();
+    let mut tracer = Tracer::default();
     for index in 0..s.spp {
         rays.clear();
         for &(dx, dy) in &order {
@@ -196,7 +197,7 @@ fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
             let (ox, oy) = s.sampler.offset(x, y, index, s.spp, s.seed);
             rays.push(scene.camera.ray(x as f64 + ox, y as f64 + oy));
         }
-        trace_batch(scene, &rays, &mut out, &mut counters);
+        tracer.trace_batch(scene, &rays, &mut out, &mut counters);
         for (sum, c) in sums.iter_mut().zip(&out) {
             sum.add(*c);
         }

@@ -115,16 +115,22 @@ pub struct Scene {
 impl Scene {
     /// Loads, validates and resolves a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
+        Scene::load_with(path, BuildQuality::default())
+    }
+
+    /// As `load`, with the BVH built at `quality` (which changes speed, never the image).
+    pub fn load_with(path: &Path, quality: BuildQuality) -> Result<Scene> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::input(path, format!("cannot read the scene file: {e}")))?;
-        Scene::from_str(&text, path)
+        let file = scene_file::parse(&text).map_err(|e| Error::input(path, e))?;
+        resolve(file, path, quality)
     }
 
     /// As `load`, with the text given; `path` names the file in messages and is the base of
     /// relative paths.
     pub fn from_str(text: &str, path: &Path) -> Result<Scene> {
         let file = scene_file::parse(text).map_err(|e| Error::input(path, e))?;
-        resolve(file, path)
+        resolve(file, path, BuildQuality::default())
     }
 
     /// The object of primitive `prim`.
@@ -152,7 +158,7 @@ impl Scene {
     }
 }
 
-fn resolve(file: SceneFile, path: &Path) -> Result<Scene> {
+fn resolve(file: SceneFile, path: &Path, quality: BuildQuality) -> Result<Scene> {
     let ctx = Ctx { file: path };
     let dir = path.parent().unwrap_or(Path::new("."));
     let camera = Camera::from_file(&file.camera, ctx)?;
@@ -269,7 +275,7 @@ fn resolve(file: SceneFile, path: &Path) -> Result<Scene> {
         .map(|(i, l)| light_from(l, i, ctx, &camera, &names))
         .collect::<Result<Vec<_>>>()?;
 
-    let geometry = Geometry::new(&triangles, analytic, BuildQuality::default())
+    let geometry = Geometry::new(&triangles, analytic, quality)
         .map_err(|e| Error::runtime(Some(path), format!("building the BVH failed: {e}")))?;
     let features = Features {
         translucency: materials.iter().any(|m| m.alpha() < 1.0),

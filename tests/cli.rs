@@ -156,3 +156,36 @@ fn png_output_and_summary() {
     let o = refshade(&["render", "scenes/default.toml", "-o", "x.tiff"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn bvh_preset_changes_no_pixel_and_a_bad_one_is_named() {
+    // The answer of every query is defined by the triangle test alone (src/bvh.rs), so the
+    // preset, which only reshapes the tree, must not move a bit of the image.
+    let exr = |q: &str| {
+        let out = tmp(&format!("bvh-{q}.exr"));
+        let o = refshade(&[
+            "render",
+            "scenes/default.toml",
+            "-o",
+            out.to_str().unwrap(),
+            "--width",
+            "48",
+            "--height",
+            "40",
+            "--spp",
+            "4",
+            "--bvh",
+            q,
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read(&out).unwrap()
+    };
+    let medium = exr("medium");
+    for q in ["very_fast", "fast", "slow"] {
+        assert!(exr(q) == medium, "--bvh {q} changed the image");
+    }
+    let o = refshade(&["render", "scenes/default.toml", "--bvh", "quick"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--bvh quick: not one of"));
+}
