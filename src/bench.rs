@@ -21,6 +21,7 @@
 
 use crate::bvh::{BuildQuality, Traversal};
 use crate::error::{Error, Result};
+use crate::film::Image;
 use crate::render::{RenderOptions, render};
 use crate::sampler::SamplerKind;
 use crate::scene::Scene;
@@ -35,6 +36,9 @@ pub struct Case {
     /// Relative to the repository root.
     pub scene: &'static str,
     pub spp: u32,
+    /// A reference image of the same scene (EXR, relative to the repository root), if it has
+    /// one: the report gives the render's error against it.
+    pub reference: Option<&'static str>,
 }
 
 /// A scene of the user's instead of the fixed set (`--scene`), for scaling measurements.
@@ -47,37 +51,59 @@ pub struct Custom {
 }
 
 /// The fixed set: the headline sphere with and without shadows at 16 and 64 spp, the default
-/// teapot, and a translucent scene with three light types and shadows.
-pub const CASES: [Case; 6] = [
+/// teapot, a translucent scene with three light types and shadows, and two cross-check scenes with
+/// their Mitsuba references.
+pub const CASES: [Case; 8] = [
     Case {
         name: "sphere100k",
         scene: "benches/scenes/sphere100k.toml",
         spp: 16,
+        reference: None,
     },
     Case {
         name: "sphere100k",
         scene: "benches/scenes/sphere100k.toml",
         spp: 64,
+        reference: None,
     },
     Case {
         name: "sphere100k_shadows",
         scene: "benches/scenes/sphere100k_shadows.toml",
         spp: 16,
+        reference: None,
     },
     Case {
         name: "sphere100k_shadows",
         scene: "benches/scenes/sphere100k_shadows.toml",
         spp: 64,
+        reference: None,
     },
     Case {
         name: "teapot",
         scene: "scenes/default.toml",
         spp: 16,
+        reference: None,
     },
     Case {
         name: "translucent",
         scene: "benches/scenes/translucent.toml",
         spp: 16,
+        reference: None,
+    },
+    // Two scenes of the Mitsuba cross-check (grid sampler, HDR, 128 x 96) against Mitsuba 3's
+    // renders of the same 16 sample positions (tests/mitsuba/README.md): the error is rounding
+    // only, except for shadow-edge samples that graze an occluder.
+    Case {
+        name: "multi_light_ref",
+        scene: "tests/mitsuba/scenes/multi_light.toml",
+        spp: 16,
+        reference: Some("tests/mitsuba/refs/multi_light.grid4.exr"),
+    },
+    Case {
+        name: "shadows_ref",
+        scene: "tests/mitsuba/scenes/shadows.toml",
+        spp: 16,
+        reference: Some("tests/mitsuba/refs/shadows.grid4.exr"),
     },
 ];
 
@@ -208,16 +234,48 @@ pub fn load(
     Ok(scene)
 }
 
-/// `runs` renders after one warm-up; the render times.
-pub fn time_renders(scene: &Scene, opts: &RenderOptions, runs: usize) -> Result<Timing> {
-    render(scene, opts)?;
+/// `runs` renders after one warm-up; the render times and the warm-up's image.
+pub fn time_renders(scene: &Scene, opts: &RenderOptions, runs: usize) -> Result<(Timing, Image)> {
+    let (image, _) = render(scene, opts)?;
     let mut t = Vec::new();
     for _ in 0..runs {
         let start = Instant::now();
         render(scene, opts)?;
         t.push(start.elapsed().as_secs_f64());
     }
-    Ok(Timing::of(t))
+    Ok((Timing::of(t), image))
+}
+
+/// A render's error against a reference of the same size: RMSE and the largest difference
+/// over the premultiplied linear RGB channels of every pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageError {
+    pub rmse: f64,
+    pub max_abs: f64,
+}
+
+impl ImageError {
+    pub fn between(image: &Image, reference: &Image) -> std::result::Result<ImageError, String> {
+        if (image.width, image.height) != (reference.width, reference.height) {
+            return Err(format!(
+                "reference is {}x{}, the render {}x{}",
+                reference.width, reference.height, image.width, image.height
+            ));
+        }
+        let (mut sq, mut max_abs) = (0.0f64, 0.0f64);
+        for (a, b) in image.pixels.iter().zip(&reference.pixels) {
+            for c in 0..3 {
+                let d = f64::from(a[c]) - f64::from(b[c]);
+                sq += d * d;
+                max_abs = max_abs.max(d.abs());
+            }
+        }
+        let n = 3.0 * image.pixels.len() as f64;
+        Ok(ImageError {
+            rmse: (sq / n).sqrt(),
+            max_abs,
+        })
+    }
 }
 
 /// `runs` whole-process runs of `cmd()` after one warm-up: wall times and the largest peak.
@@ -286,7 +344,15 @@ fn mitsuba(root: &Path, json: &Path, exr: &Path, spp: u32, runs: usize) -> Resul
 }
 
 /// What one table row renders: name, scene path, spp, width, height (None: the scene's).
-type Row = (String, PathBuf, Option<u32>, Option<u32>, Option<u32>);
+/// Name, scene file, spp, width, height and reference image of one row.
+type Row = (
+    String,
+    PathBuf,
+    Option<u32>,
+    Option<u32>,
+    Option<u32>,
+    Option<PathBuf>,
+);
 
 /// Runs the benchmark and returns the Markdown report.
 pub fn run(opts: &BenchOptions) -> Result<String> {
@@ -308,8 +374,8 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         ),
         opts.runs
     ));
-    let mut header = "| scene | resolution | spp | triangles | load + build s | render s, median (range) | M samples/s | process s, median (range) | peak MB |".to_string();
-    let mut rule = "|---|---|---|---|---|---|---|---|---|".to_string();
+    let mut header = "| scene | resolution | spp | triangles | load + build s | render s, median (range) | M samples/s | process s, median (range) | peak MB | error vs reference, RMSE / max |".to_string();
+    let mut rule = "|---|---|---|---|---|---|---|---|---|---|".to_string();
     if opts.vs_mitsuba {
         header.push_str(" Mitsuba render s | Mitsuba process s | render ratio | process ratio |");
         rule.push_str("---|---|---|---|");
@@ -328,6 +394,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             c.spp,
             c.width,
             c.height,
+            None,
         )],
         None => CASES
             .iter()
@@ -343,6 +410,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                     Some(c.spp),
                     None,
                     None,
+                    c.reference.map(|r| opts.root.join(r)),
                 )
             })
             .collect(),
@@ -351,7 +419,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     // ru_maxrss starts from its parent's high-water mark (Linux carries it over exec), so the
     // parent must stay small while the children run.
     let mut children = Vec::new();
-    for (name, path, spp, width, height) in &cases {
+    for (name, path, spp, width, height, _) in &cases {
         let spp = match spp {
             Some(n) => *n,
             None => crate::scene_file::parse(
@@ -432,15 +500,27 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     let floor = own_peak_bytes();
 
     // Phase 2: the renders in this process.
-    for ((name, path, _, width, height), (spp, process, peak, m)) in cases.iter().zip(children) {
+    for ((name, path, _, width, height, reference), (spp, process, peak, m)) in
+        cases.iter().zip(children)
+    {
         let start = Instant::now();
         let scene = load(path, spp, (*width, *height), opts.traversal, opts.bvh)?;
         let load_s = start.elapsed().as_secs_f64();
         let cam = &scene.camera;
         let samples = cam.width as f64 * cam.height as f64 * spp as f64;
-        let r = time_renders(&scene, &ropts, opts.runs)?;
+        let (r, image) = time_renders(&scene, &ropts, opts.runs)?;
+        let error = match reference {
+            None => "-".to_string(),
+            Some(file) => {
+                let e = crate::output::read_exr_rgba(file).and_then(|reference| {
+                    ImageError::between(&image, &reference)
+                        .map_err(|e| Error::runtime(Some(file), e))
+                })?;
+                format!("{:.2e} / {:.2e}", e.rmse, e.max_abs)
+            }
+        };
         let mut row = format!(
-            "| {} | {}x{} | {} | {} | {:.3} | {} | {:.1} | {} | {:.0} |",
+            "| {} | {}x{} | {} | {} | {:.3} | {} | {:.1} | {} | {:.0} | {} |",
             name,
             cam.width,
             cam.height,
@@ -450,7 +530,8 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             r.cell(),
             samples / r.median / 1e6,
             process.cell(),
-            peak as f64 / (1 << 20) as f64
+            peak as f64 / (1 << 20) as f64,
+            error
         );
         match m {
             Some(Ok(m)) => row.push_str(&format!(
@@ -479,4 +560,28 @@ peak MB: the child's ru_maxrss; it cannot read below this process's own peak whi
     ));
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn image_error_is_rmse_and_max_over_rgb() {
+        // Two pixels; differences in RGB 0.3, 0, 0 and 0, 0, 0.4 (alpha differs and is
+        // ignored): RMSE = sqrt((0.09 + 0.16) / 6), max 0.4.
+        let mut a = Image::new(2, 1);
+        let mut b = Image::new(2, 1);
+        a.pixels = vec![[0.5, 0.2, 0.1, 1.0], [0.0, 0.0, 0.6, 1.0]];
+        b.pixels = vec![[0.2, 0.2, 0.1, 0.0], [0.0, 0.0, 0.2, 1.0]];
+        let e = ImageError::between(&a, &b).unwrap();
+        // f32 inputs: their differences carry f32 rounding of the stored values (~3e-8).
+        const F32_INPUTS: f64 = 1e-7;
+        assert!(
+            (e.rmse - (0.25f64 / 6.0).sqrt()).abs() < F32_INPUTS,
+            "{e:?}"
+        );
+        assert!((e.max_abs - 0.4).abs() < F32_INPUTS, "{e:?}");
+        assert!(ImageError::between(&a, &Image::new(1, 2)).is_err());
+    }
 }
