@@ -180,6 +180,8 @@ fn block_order(t: &Tile) -> Vec<(u32, u32)> {
     order
 }
 
+// Not inlined, so profilers and benches/instructions.sh can count a tile's work by its name.
+#[inline(never)]
 fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
     let s = &scene.settings;
     let n = (t.w * t.h) as usize;
