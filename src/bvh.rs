@@ -401,10 +401,13 @@ impl Bvh {
         if let Some(slot) = slot_seen.iter().position(|s| !s) {
             return err(format!("triangle slot {slot} is in no leaf"));
         }
-        let mut ids = self.ids.clone();
-        ids.sort_unstable();
-        if ids.windows(2).any(|w| w[0] == w[1]) {
-            return err("a triangle is stored twice".into());
+        // A bitmap rather than sorting a copy of the ids: sorting was a fifth of the
+        // build's instructions at 1M triangles (callgrind).
+        let mut id_seen = vec![false; self.ids.iter().max().map_or(0, |&m| m as usize + 1)];
+        for &id in &self.ids {
+            if std::mem::replace(&mut id_seen[id as usize], true) {
+                return err(format!("triangle {id} is stored twice"));
+            }
         }
         Ok((nodes, leaves, depth))
     }
@@ -720,6 +723,10 @@ mod tests {
             lost.nodes[leaf].first_index += 1;
         }
         assert!(lost.validate(tris.len()).is_err());
+        let mut twice = bvh.clone();
+        twice.ids[1] = twice.ids[0];
+        let e = twice.validate(tris.len()).unwrap_err();
+        assert!(e.contains("stored twice"), "{e}");
     }
 
     #[test]
