@@ -4,6 +4,12 @@
 //! integrator in the renderer's tile batches on one thread; the difference to `point` is the
 //! feature's cost.
 //!
+//! The `per_hit` group isolates what one shaded hit costs without traversal: the headline scene
+//! (benches/scenes/sphere100k.toml: 99,224 triangles, one point light, Phong shading, Blinn
+//! specular, shininess 50), its camera hits (4 jittered samples per pixel, in tile batches) traced
+//! once beforehand; then the surface record alone, and the records of a batch followed by their
+//! fragments, as the integrator calls them. The difference of the two is the lighting model.
+//!
 //! `cargo bench --bench shading`
 
 mod common;
@@ -11,8 +17,10 @@ mod common;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec4;
 use refshade::integrator::{Counters, trace_batch};
-use refshade::ray::Ray;
+use refshade::ray::{Hit, HitKey, Ray};
 use refshade::scene::Scene;
+use refshade::shading::fragment;
+use refshade::surface::{Surface, surface};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -104,5 +112,75 @@ fn shading(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, shading);
+/// Samples per pixel of the `per_hit` group: each tile's batch is traced this many times with
+/// jittered offsets, so, as in a render, consecutive batches reuse one tile's triangles.
+const PER_HIT_SPP: usize = 4;
+
+/// The headline scene's camera samples that hit, with their hits, one list per batch in the
+/// renderer's order (tile by tile, sample index by sample index).
+fn headline_hits() -> (Scene, Vec<Vec<(Ray, Hit)>>) {
+    let scene = Scene::load(std::path::Path::new("benches/scenes/sphere100k.toml"))
+        .expect("benches/scenes/sphere100k.toml");
+    let mut r = common::rng(11);
+    let mut batches = Vec::new();
+    for centres in common::camera_batches(&scene.camera) {
+        for _ in 0..PER_HIT_SPP {
+            let rays: Vec<Ray> = centres
+                .iter()
+                .map(|c| {
+                    let (dx, dy) = (r() - 0.5, r() - 0.5);
+                    // Jitter the pixel-centre ray's direction within its pixel.
+                    let x =
+                        scene.camera.ray(0.5 + dx, 0.5 + dy).dir - scene.camera.ray(0.5, 0.5).dir;
+                    Ray::new(c.origin, c.dir + x)
+                })
+                .collect();
+            let mut hits = vec![Hit::MISS; rays.len()];
+            let keys = vec![HitKey::START; rays.len()];
+            scene.geometry.intersect_batch(&rays, &keys, &mut hits);
+            batches.push(
+                rays.into_iter()
+                    .zip(hits)
+                    .filter(|(_, h)| h.is_hit())
+                    .collect(),
+            );
+        }
+    }
+    (scene, batches)
+}
+
+fn per_hit(c: &mut Criterion) {
+    let (scene, batches) = headline_hits();
+    let hits: usize = batches.iter().map(Vec::len).sum();
+    let mut g = c.benchmark_group("per_hit");
+    g.sample_size(10)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(3))
+        .throughput(Throughput::Elements(hits as u64));
+    g.bench_function("surface", |b| {
+        b.iter(|| {
+            for batch in &batches {
+                for (r, h) in batch {
+                    black_box(surface(&scene, r, h));
+                }
+            }
+        })
+    });
+    // As the integrator does: a batch's records first, then their fragments.
+    let mut list: Vec<Surface> = Vec::new();
+    g.bench_function("surface_and_fragment", |b| {
+        b.iter(|| {
+            for batch in &batches {
+                list.clear();
+                list.extend(batch.iter().map(|(r, h)| surface(&scene, r, h)));
+                for s in &list {
+                    black_box(fragment(&scene, s, &|_| 1.0));
+                }
+            }
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, per_hit, shading);
 criterion_main!(benches);
