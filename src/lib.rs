@@ -56,6 +56,7 @@ pub mod obj;
 pub mod object;
 pub mod output;
 pub mod packet;
+pub mod power;
 pub mod ray;
 pub mod render;
 pub mod sampler;

@@ -11,6 +11,7 @@
 //! object, as a light set after the object's modelling transform). All are resolved to world
 //! space when the scene loads.
 
+use crate::power;
 use glam::{DVec3, DVec4};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -80,7 +81,7 @@ impl SpotCone {
         if cos_phi < self.cos_cutoff {
             0.0
         } else {
-            cos_phi.max(0.0).powf(self.exponent)
+            power::pow(cos_phi.max(0.0), self.exponent)
         }
     }
 }

@@ -17,6 +17,7 @@
 
 use crate::light::{Light, LightColors};
 use crate::material::Material;
+use crate::power;
 use glam::{DVec3, DVec4};
 
 /// The specular term's form.
@@ -100,7 +101,7 @@ pub fn light_terms(
             SpecularModel::Blinn => (l + v).try_normalize().map_or(0.0, |h| n.dot(h)),
             SpecularModel::Phong => (2.0 * n_dot_l * n - l).dot(v),
         };
-        let s = cos.max(0.0).powf(m.shininess);
+        let s = power::pow(cos.max(0.0), m.shininess);
         terms.specular = scale * s * rgb(m.specular) * rgb(specular);
     }
     terms
