@@ -57,7 +57,12 @@ impl Attenuation {
         c: 0.0,
     };
 
+    #[inline]
     pub fn factor(&self, d: f64) -> f64 {
+        // Without attenuation the formula is exactly 1 for every finite d: skip its division.
+        if *self == Attenuation::NONE {
+            return 1.0;
+        }
         1.0 / (self.a + self.b * d + self.c * d * d)
     }
 }
@@ -76,6 +81,7 @@ pub struct SpotCone {
 
 impl SpotCone {
     /// The spot factor for unit `l` pointing from the surface to the light.
+    #[inline]
     pub fn factor(&self, l: DVec3) -> f64 {
         let cos_phi = (-l).dot(self.direction);
         if cos_phi < self.cos_cutoff {

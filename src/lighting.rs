@@ -41,6 +41,7 @@ pub struct LightTerms {
 
 /// Direction to the light, distance (infinite for directional lights), and att * spot.
 /// None when the light sits exactly at `p` (no direction is defined: hard-cases B4).
+#[inline]
 pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
     match light {
         Light::Directional { to_light, .. } => Some((*to_light, f64::INFINITY, 1.0)),
@@ -70,6 +71,7 @@ pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
 }
 
 /// The terms of one light at point `p` with unit normal `n` and unit view vector `v`.
+#[inline]
 pub fn light_terms(
     light: &Light,
     p: DVec3,
