@@ -41,7 +41,8 @@ pub struct LightTerms {
 
 /// Direction to the light, distance (infinite for directional lights), and att * spot.
 /// None when the light sits exactly at `p` (no direction is defined: hard-cases B4).
-#[inline]
+// Always inlined: in the per-sample light loop a call costs as much as the formula.
+#[inline(always)]
 pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
     match light {
         Light::Directional { to_light, .. } => Some((*to_light, f64::INFINITY, 1.0)),
@@ -71,7 +72,7 @@ pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
 }
 
 /// The terms of one light at point `p` with unit normal `n` and unit view vector `v`.
-#[inline]
+#[inline(always)]
 pub fn light_terms(
     light: &Light,
     p: DVec3,
