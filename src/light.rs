@@ -11,6 +11,7 @@
 //! object, as a light set after the object's modelling transform). All are resolved to world
 //! space when the scene loads.
 
+use crate::power;
 use glam::{DVec3, DVec4};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -56,7 +57,12 @@ impl Attenuation {
         c: 0.0,
     };
 
+    #[inline]
     pub fn factor(&self, d: f64) -> f64 {
+        // Without attenuation the formula is exactly 1 for every finite d: skip its division.
+        if *self == Attenuation::NONE {
+            return 1.0;
+        }
         1.0 / (self.a + self.b * d + self.c * d * d)
     }
 }
@@ -75,12 +81,13 @@ pub struct SpotCone {
 
 impl SpotCone {
     /// The spot factor for unit `l` pointing from the surface to the light.
+    #[inline]
     pub fn factor(&self, l: DVec3) -> f64 {
         let cos_phi = (-l).dot(self.direction);
         if cos_phi < self.cos_cutoff {
             0.0
         } else {
-            cos_phi.max(0.0).powf(self.exponent)
+            power::pow(cos_phi.max(0.0), self.exponent)
         }
     }
 }

@@ -17,6 +17,7 @@
 
 use crate::light::{Light, LightColors};
 use crate::material::Material;
+use crate::power;
 use glam::{DVec3, DVec4};
 
 /// The specular term's form.
@@ -40,6 +41,8 @@ pub struct LightTerms {
 
 /// Direction to the light, distance (infinite for directional lights), and att * spot.
 /// None when the light sits exactly at `p` (no direction is defined: hard-cases B4).
+// Always inlined: in the per-sample light loop a call costs as much as the formula.
+#[inline(always)]
 pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
     match light {
         Light::Directional { to_light, .. } => Some((*to_light, f64::INFINITY, 1.0)),
@@ -69,6 +72,7 @@ pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
 }
 
 /// The terms of one light at point `p` with unit normal `n` and unit view vector `v`.
+#[inline(always)]
 pub fn light_terms(
     light: &Light,
     p: DVec3,
@@ -100,7 +104,7 @@ pub fn light_terms(
             SpecularModel::Blinn => (l + v).try_normalize().map_or(0.0, |h| n.dot(h)),
             SpecularModel::Phong => (2.0 * n_dot_l * n - l).dot(v),
         };
-        let s = cos.max(0.0).powf(m.shininess);
+        let s = power::pow(cos.max(0.0), m.shininess);
         terms.specular = scale * s * rgb(m.specular) * rgb(specular);
     }
     terms
