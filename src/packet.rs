@@ -24,8 +24,14 @@
 //!   alive lane) is visited first; a leaf's triangles are tested against all alive lanes, and
 //!   the division for `t` is done only for the lanes inside a triangle.
 
-use glam::Vec3;
+mod lanes;
+
+use glam::{Vec3, Vec3A};
 use obvhs::aabb::Aabb;
+
+#[cfg(target_arch = "x86_64")]
+use lanes::{Avx2x8, Avx512x16};
+use lanes::{Lanes, MAX_LANES, Mask, Portable8};
 
 use crate::bvh::{Bvh, FAR_SCALE, lower_bound, upper_bound};
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
@@ -103,7 +109,7 @@ fn dispatch<const ANY_HIT: bool>(
 ) -> usize {
     match kernel {
         Kernel::Portable8 => {
-            run::<8, ANY_HIT>(bvh, rays, after, hits, deferred);
+            run::<Portable8, ANY_HIT>(bvh, rays, after, hits, deferred);
             8
         }
         #[cfg(target_arch = "x86_64")]
@@ -120,7 +126,7 @@ fn dispatch<const ANY_HIT: bool>(
         }
         #[cfg(not(target_arch = "x86_64"))]
         _ => {
-            run::<8, ANY_HIT>(bvh, rays, after, hits, deferred);
+            run::<Portable8, ANY_HIT>(bvh, rays, after, hits, deferred);
             8
         }
     }
@@ -170,7 +176,7 @@ mod x86 {
         hits: &mut [Hit],
         deferred: &mut Vec<u32>,
     ) {
-        run::<8, ANY_HIT>(bvh, rays, after, hits, deferred)
+        run::<Avx2x8, ANY_HIT>(bvh, rays, after, hits, deferred)
     }
 
     #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
@@ -181,177 +187,243 @@ mod x86 {
         hits: &mut [Hit],
         deferred: &mut Vec<u32>,
     ) {
-        run::<16, ANY_HIT>(bvh, rays, after, hits, deferred)
+        run::<Avx512x16, ANY_HIT>(bvh, rays, after, hits, deferred)
     }
 }
 
-/// One stack entry: a node and each lane's entry distance (`+inf` for lanes that missed it).
+/// Each lane's axis permutation `(kx, ky, kz)` of the watertight test, as masks: `x0` holds
+/// the lanes with `kx == 0`, `x1` those with `kx == 1` (the rest have `kx == 2`), and so on.
 #[derive(Clone, Copy)]
-struct Entry<const N: usize> {
-    node: u32,
-    t_near: [f32; N],
+struct Perm<M> {
+    x0: M,
+    x1: M,
+    y0: M,
+    y1: M,
+    z0: M,
+    z1: M,
 }
 
-/// The per-lane constants and running results of one packet, in SoA form.
-struct Packet<const N: usize> {
-    /// Origin and `1 / d` for the slab test.
-    ox: [f32; N],
-    oy: [f32; N],
-    oz: [f32; N],
-    ix: [f32; N],
-    iy: [f32; N],
-    iz: [f32; N],
-    /// The f32 direction (for the fallback's `TriRay` and the coherence test).
-    dx: [f32; N],
-    dy: [f32; N],
-    dz: [f32; N],
+/// The per-lane constants and running results of one packet.
+struct Packet<V: Lanes> {
+    /// Origin and `1 / d` for the slab test, and the lanes where `1 / d < 0` (the near slab
+    /// plane is the box's max).
+    ox: V,
+    oy: V,
+    oz: V,
+    ix: V,
+    iy: V,
+    iz: V,
+    neg_x: V::M,
+    neg_y: V::M,
+    neg_z: V::M,
     /// The origin's components in each lane's (kx, ky, kz) order, and the shear.
-    okx: [f32; N],
-    oky: [f32; N],
-    okz: [f32; N],
-    sx: [f32; N],
-    sy: [f32; N],
-    sz: [f32; N],
-    /// Each lane's axis permutation, or one for the whole packet.
-    kx: [u32; N],
-    ky: [u32; N],
-    kz: [u32; N],
+    okx: V,
+    oky: V,
+    okz: V,
+    sx: V,
+    sy: V,
+    sz: V,
+    perm: Perm<V::M>,
+    /// One permutation for the whole packet (the common case for camera rays).
     uniform: Option<[usize; 3]>,
     /// Culling bounds: `t_hi` is `-inf` for lanes without a query or (any hit) already done.
-    t_lo: [f32; N],
-    t_hi: [f32; N],
-    after: [HitKey; N],
-    best: [Hit; N],
+    t_lo: V,
+    t_hi: V,
+    /// The f32 direction, for the coherence test.
+    dx: V,
+    dy: V,
+    dz: V,
+    /// When every valid lane has the same direction signs: for each axis, the offsets (in
+    /// f32s, into an [`Aabb`]) of the near and the far slab plane (Embree's `nearX`/`farX`).
+    octant: Option<[usize; 6]>,
+    /// The sum of the valid lanes' directions, for ordering children.
+    mean_dir: Vec3A,
     /// Lanes still looking for a hit.
     pending: u32,
+}
+
+/// Where `Aabb::max` starts, in f32s: `Aabb` is `#[repr(C)] { min: Vec3A, max: Vec3A }` and a
+/// `Vec3A` is 16 bytes (x, y, z, padding).
+const AABB_MAX: usize = 4;
+const _: () = assert!(std::mem::size_of::<Aabb>() == 8 * std::mem::size_of::<f32>());
+
+/// The f32 at offset `k` of `b` (`k < 3`: `min[k]`; `4 <= k < 7`: `max[k - 4]`).
+#[inline(always)]
+fn plane(b: &Aabb, k: usize) -> f32 {
+    debug_assert!(k % AABB_MAX < 3);
+    // SAFETY: `Aabb` is 8 f32s (asserted above) of which `k` names one of the six
+    // coordinates; `Aabb` is plain old data (`bytemuck::Pod`), so reading an f32 is valid.
+    unsafe { *(b as *const Aabb as *const f32).add(k) }
 }
 
 /// `+inf`: the entry distance of a lane that missed a box.
 const MISSED: f32 = f32::INFINITY;
 
-impl<const N: usize> Packet<N> {
-    /// The packet of `rays` (at most `N`). The per-lane constants are `TriRay::from_ray`'s and
-    /// `QueryRay::new`'s, computed lane-parallel with the same operations (so the divisions
-    /// run in SIMD); lanes without a valid ray get `t_hi = -inf` and never take part.
+/// `if k == 0 { x } else if k == 1 { y } else { z }` per lane, `k` given as the masks
+/// `k == 0` and `k == 1`.
+#[inline(always)]
+fn pick<V: Lanes>(k0: V::M, k1: V::M, x: V, y: V, z: V) -> V {
+    V::select(k0, x, V::select(k1, y, z))
+}
+
+impl<V: Lanes> Packet<V> {
+    /// The packet of `rays` (at most `V::N`). The per-lane constants are `TriRay::from_ray`'s
+    /// and `QueryRay::new`'s, computed lane-parallel with the same operations (so the
+    /// divisions run in SIMD); lanes without a valid ray get `t_hi = -inf` and never take part.
     #[inline(always)]
-    fn new(rays: &[Ray], after: &[HitKey]) -> Packet<N> {
-        let n = rays.len();
-        let (mut dx, mut dy, mut dz) = ([0.0f32; N], [0.0f32; N], [1.0f32; N]);
-        let (mut ox, mut oy, mut oz) = ([0.0f32; N], [0.0f32; N], [0.0f32; N]);
-        for (l, r) in rays.iter().enumerate() {
-            // f64 -> f32 as glam's as_vec3 (round to nearest).
-            ox[l] = r.origin.x as f32;
-            oy[l] = r.origin.y as f32;
-            oz[l] = r.origin.z as f32;
-            dx[l] = r.dir.x as f32;
-            dy[l] = r.dir.y as f32;
-            dz[l] = r.dir.z as f32;
+    /// `best` (the caller's hit slots) starts at `(t_max, NO_PRIM)`.
+    fn new(rays: &[Ray], after: &[HitKey], best: &mut [Hit]) -> Packet<V> {
+        debug_assert!(rays.len() <= V::N && rays.len() == after.len());
+        debug_assert!(rays.len() == best.len());
+        // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
+        let mut a = [[0.0f32; MAX_LANES]; 6];
+        a[5] = [1.0; MAX_LANES];
+        let mut lo = [0.0f32; MAX_LANES];
+        let mut hi = [f32::NEG_INFINITY; MAX_LANES];
+        for (l, ((r, &k), b)) in rays.iter().zip(after).zip(best).enumerate() {
+            a[0][l] = r.origin.x as f32;
+            a[1][l] = r.origin.y as f32;
+            a[2][l] = r.origin.z as f32;
+            a[3][l] = r.dir.x as f32;
+            a[4][l] = r.dir.y as f32;
+            a[5][l] = r.dir.z as f32;
+            lo[l] = lower_bound(k);
+            hi[l] = upper_bound(r.t_max);
+            *b = Hit {
+                t: r.t_max,
+                ..Hit::MISS
+            };
         }
-        let mut p = Packet {
+        let [ox, oy, oz, dx, dy, dz] = a.map(|v| V::load(&v));
+        let (zero, inf) = (V::splat(0.0), V::splat(f32::INFINITY));
+
+        // TriRay::from_ray: a lane hits nothing unless its origin and direction are finite
+        // and the direction is not zero.
+        let finite = |v: V| v.abs().lt(inf);
+        let ok = finite(ox)
+            .and(finite(oy))
+            .and(finite(oz))
+            .and(finite(dx))
+            .and(finite(dy))
+            .and(finite(dz))
+            .and_not(dx.eq(zero).and(dy.eq(zero)).and(dz.eq(zero)));
+        let present = if rays.len() >= 32 {
+            u32::MAX
+        } else {
+            (1u32 << rays.len()) - 1
+        };
+        let pending = ok.bits() & present;
+        let on = V::mask(pending);
+        let t_hi = V::select(on, V::load(&hi), V::splat(f32::NEG_INFINITY));
+
+        // TriRay::new: kz = argmax |d| (ties to the later axis), kx, ky the next two,
+        // swapped when d[kz] < 0.
+        let (ax, ay, az) = (dx.abs(), dy.abs(), dz.abs());
+        let (x_gt_y, x_gt_z, y_gt_z) = (ax.gt(ay), ax.gt(az), ay.gt(az));
+        let z0 = x_gt_y.and(x_gt_z);
+        let z1 = y_gt_z.and_not(x_gt_y);
+        // kz == 2: neither of the above (z0 | z1 is never both).
+        let all = V::mask(u32::MAX);
+        let z2 = all.and_not(z0.or(z1));
+        let dkz = pick::<V>(z0, z1, dx, dy, dz);
+        let swap = dkz.lt(zero);
+        let keep = all.and_not(swap);
+        // Unswapped, kx = kz + 1 and ky = kz + 2 (mod 3); swapped, the other way round.
+        let perm = Perm {
+            x0: z2.and(keep).or(z1.and(swap)),
+            x1: z0.and(keep).or(z2.and(swap)),
+            y0: z1.and(keep).or(z2.and(swap)),
+            y1: z2.and(keep).or(z0.and(swap)),
+            z0,
+            z1,
+        };
+        let dkx = pick::<V>(perm.x0, perm.x1, dx, dy, dz);
+        let dky = pick::<V>(perm.y0, perm.y1, dx, dy, dz);
+        let one = V::splat(1.0);
+        // QueryRay::new: 1 / d, +-inf for a zero component.
+        let (ix, iy, iz) = (one.div(dx), one.div(dy), one.div(dz));
+
+        // One permutation for the packet if every valid lane has the same.
+        let same = |m: V::M| {
+            let b = m.bits() & pending;
+            b == 0 || b == pending
+        };
+        let uniform = if pending != 0
+            && same(perm.x0)
+            && same(perm.x1)
+            && same(perm.y0)
+            && same(perm.y1)
+            && same(perm.z0)
+            && same(perm.z1)
+        {
+            let l = pending.trailing_zeros();
+            let k = |m0: V::M, m1: V::M| {
+                if m0.bits() >> l & 1 != 0 {
+                    0
+                } else if m1.bits() >> l & 1 != 0 {
+                    1
+                } else {
+                    2
+                }
+            };
+            Some([
+                k(perm.x0, perm.x1),
+                k(perm.y0, perm.y1),
+                k(perm.z0, perm.z1),
+            ])
+        } else {
+            None
+        };
+
+        let sum = |v: V| V::select(on, v, zero).sum();
+        let (neg_x, neg_y, neg_z) = (ix.lt(zero), iy.lt(zero), iz.lt(zero));
+        // The near plane is max where 1 / d < 0 (-0 included), as QueryRay::slab selects.
+        let sign = |m: V::M| match m.bits() & pending {
+            0 => Some(false),
+            b if b == pending => Some(true),
+            _ => None,
+        };
+        let octant = match (sign(neg_x), sign(neg_y), sign(neg_z)) {
+            (Some(x), Some(y), Some(z)) => {
+                let near = |neg: bool, k: usize| if neg { AABB_MAX + k } else { k };
+                let far = |neg: bool, k: usize| if neg { k } else { AABB_MAX + k };
+                Some([
+                    near(x, 0),
+                    near(y, 1),
+                    near(z, 2),
+                    far(x, 0),
+                    far(y, 1),
+                    far(z, 2),
+                ])
+            }
+            _ => None,
+        };
+        Packet {
             ox,
             oy,
             oz,
+            ix,
+            iy,
+            iz,
+            neg_x,
+            neg_y,
+            neg_z,
+            okx: pick::<V>(perm.x0, perm.x1, ox, oy, oz),
+            oky: pick::<V>(perm.y0, perm.y1, ox, oy, oz),
+            okz: pick::<V>(perm.z0, perm.z1, ox, oy, oz),
+            sx: dkx.div(dkz),
+            sy: dky.div(dkz),
+            sz: one.div(dkz),
+            perm,
+            uniform,
+            t_lo: V::load(&lo),
+            t_hi,
             dx,
             dy,
             dz,
-            ix: [1.0; N],
-            iy: [1.0; N],
-            iz: [1.0; N],
-            okx: [0.0; N],
-            oky: [0.0; N],
-            okz: [0.0; N],
-            sx: [0.0; N],
-            sy: [0.0; N],
-            sz: [1.0; N],
-            kx: [0; N],
-            ky: [1; N],
-            kz: [2; N],
-            uniform: None,
-            t_lo: [0.0; N],
-            t_hi: [f32::NEG_INFINITY; N],
-            after: [HitKey::START; N],
-            best: [Hit::MISS; N],
-            pending: 0,
-        };
-        let pick = |k: u32, x: f32, y: f32, z: f32| {
-            if k == 0 {
-                x
-            } else if k == 1 {
-                y
-            } else {
-                z
-            }
-        };
-        for l in 0..N {
-            // TriRay::new: kz = argmax |d| (ties to the later axis), kx, ky the next two,
-            // swapped when d[kz] < 0.
-            let (ax, ay, az) = (dx[l].abs(), dy[l].abs(), dz[l].abs());
-            let kz: u32 = if ax > ay {
-                if ax > az { 0 } else { 2 }
-            } else if ay > az {
-                1
-            } else {
-                2
-            };
-            let k1 = if kz == 2 { 0 } else { kz + 1 };
-            let k2 = if k1 == 2 { 0 } else { k1 + 1 };
-            let dkz = pick(kz, dx[l], dy[l], dz[l]);
-            let (kx, ky) = if dkz < 0.0 { (k2, k1) } else { (k1, k2) };
-            let dkx = pick(kx, dx[l], dy[l], dz[l]);
-            let dky = pick(ky, dx[l], dy[l], dz[l]);
-            p.kx[l] = kx;
-            p.ky[l] = ky;
-            p.kz[l] = kz;
-            p.sx[l] = dkx / dkz;
-            p.sy[l] = dky / dkz;
-            p.sz[l] = 1.0 / dkz;
-            p.okx[l] = pick(kx, ox[l], oy[l], oz[l]);
-            p.oky[l] = pick(ky, ox[l], oy[l], oz[l]);
-            p.okz[l] = pick(kz, ox[l], oy[l], oz[l]);
-            // QueryRay::new: 1 / d, +-inf for a zero component.
-            p.ix[l] = 1.0 / dx[l];
-            p.iy[l] = 1.0 / dy[l];
-            p.iz[l] = 1.0 / dz[l];
-        }
-        let mut perm: Option<[u32; 3]> = None;
-        let mut same = true;
-        for (l, (ray, &a)) in rays.iter().zip(after).enumerate().take(n) {
-            let o = Vec3::new(ox[l], oy[l], oz[l]);
-            let d = Vec3::new(dx[l], dy[l], dz[l]);
-            // TriRay::from_ray: such a ray hits nothing.
-            if !o.is_finite() || !d.is_finite() || d == Vec3::ZERO {
-                continue;
-            }
-            let k = [p.kx[l], p.ky[l], p.kz[l]];
-            match perm {
-                None => perm = Some(k),
-                Some(k0) => same &= k0 == k,
-            }
-            p.t_lo[l] = lower_bound(a);
-            p.t_hi[l] = upper_bound(ray.t_max);
-            p.after[l] = a;
-            p.best[l].t = ray.t_max;
-            p.pending |= 1 << l;
-        }
-        if same {
-            p.uniform = perm.map(|k| k.map(|k| k as usize));
-        }
-        p
-    }
-
-    /// Lane `l`'s `TriRay`, for the exact fallback of the triangle test: the same values
-    /// `TriRay::new` computes.
-    #[inline(always)]
-    fn tri_ray(&self, l: usize) -> TriRay {
-        TriRay {
-            org: Vec3::new(self.ox[l], self.oy[l], self.oz[l]),
-            dir: Vec3::new(self.dx[l], self.dy[l], self.dz[l]),
-            kx: self.kx[l] as usize,
-            ky: self.ky[l] as usize,
-            kz: self.kz[l] as usize,
-            sx: self.sx[l],
-            sy: self.sy[l],
-            sz: self.sz[l],
+            octant,
+            mean_dir: Vec3A::new(sum(dx), sum(dy), sum(dz)),
+            pending,
         }
     }
 
@@ -362,195 +434,154 @@ impl<const N: usize> Packet<N> {
         if FORCE_PACKETS.with(|f| f.get()) {
             return true;
         }
-        let (mut ux, mut uy, mut uz) = ([0.0f32; N], [0.0f32; N], [0.0f32; N]);
-        let (mut mx, mut my, mut mz) = (0.0f32, 0.0f32, 0.0f32);
-        for l in 0..N {
-            let on = self.pending & (1 << l) != 0;
-            let (x, y, z) = (self.dx[l], self.dy[l], self.dz[l]);
-            let len = (x * x + y * y + z * z).sqrt();
-            let s = if on && len > 0.0 { 1.0 / len } else { 0.0 };
-            ux[l] = x * s;
-            uy[l] = y * s;
-            uz[l] = z * s;
-            mx += ux[l];
-            my += uy[l];
-            mz += uz[l];
-        }
-        let len = (mx * mx + my * my + mz * mz).sqrt();
+        let (dx, dy, dz) = (self.dx, self.dy, self.dz);
+        let zero = V::splat(0.0);
+        let len = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz)).sqrt();
+        let on = V::mask(self.pending).and(len.gt(zero));
+        let s = V::select(on, V::splat(1.0).div(len), zero);
+        let (ux, uy, uz) = (dx.mul(s), dy.mul(s), dz.mul(s));
+        let m = Vec3::new(ux.sum(), uy.sum(), uz.sum());
+        let len = m.length();
         if len.is_nan() || len <= 0.0 {
             return true;
         }
-        let (mx, my, mz) = (mx / len, my / len, mz / len);
-        let mut worst = 1.0f32;
-        for l in 0..N {
-            let on = self.pending & (1 << l) != 0;
-            let c = ux[l] * mx + uy[l] * my + uz[l] * mz;
-            worst = if on && c < worst { c } else { worst };
-        }
-        worst >= COHERENT_COS
+        let m = m / len;
+        let c = ux
+            .mul(V::splat(m.x))
+            .add(uy.mul(V::splat(m.y)))
+            .add(uz.mul(V::splat(m.z)));
+        on.and(c.lt(V::splat(COHERENT_COS))).bits() == 0
     }
 
-    /// The packet's mean direction's sign per axis, for ordering children.
+    /// The conservative slab test of the `live` lanes against `b`, with [`QueryRay::slab`]'s
+    /// values (NaN terms, from a zero direction component with the origin on a slab plane,
+    /// leave their axis unconstrained): each lane's entry distance, or [`MISSED`] where the
+    /// lane is not live or misses; and the lanes that meet the box.
+    ///
+    /// [`QueryRay::slab`]: crate::bvh::QueryRay::slab
     #[inline(always)]
-    fn mean_dir(&self) -> Vec3 {
-        let (mut x, mut y, mut z) = (0.0f32, 0.0f32, 0.0f32);
-        for l in 0..N {
-            let on = self.pending & (1 << l) != 0;
-            x += if on { self.dx[l] } else { 0.0 };
-            y += if on { self.dy[l] } else { 0.0 };
-            z += if on { self.dz[l] } else { 0.0 };
-        }
-        Vec3::new(x, y, z)
+    fn slab<const OCTANT: bool>(&self, b: &Aabb, live: V::M) -> (V, V::M) {
+        let (t_near, t_far) = if let (true, Some(k)) = (OCTANT, self.octant) {
+            // Every valid lane picks the same planes, so pick them once: the same
+            // `(plane - o) * (1 / d)` per lane as below, without the selects.
+            let t = |k: usize, o: V, i: V| V::splat(plane(b, k)).sub(o).mul(i);
+            let (nx, ny, nz) = (
+                t(k[0], self.ox, self.ix),
+                t(k[1], self.oy, self.iy),
+                t(k[2], self.oz, self.iz),
+            );
+            let (fx, fy, fz) = (
+                t(k[3], self.ox, self.ix),
+                t(k[4], self.oy, self.iy),
+                t(k[5], self.oz, self.iz),
+            );
+            self.fold(nx, ny, nz, fx, fy, fz)
+        } else {
+            self.slab_terms(b)
+        };
+        let hit = live.and(t_near.le(t_far));
+        (V::select(hit, t_near, V::splat(MISSED)), hit)
     }
 
-    /// The conservative slab test of every lane against `b`, with [`QueryRay::slab`]'s values
-    /// (NaN terms, from a zero direction component with the origin on a slab plane, leave
-    /// their axis unconstrained): each lane's entry distance, or [`MISSED`] where the lane is
-    /// not alive or misses.
+    /// The per-lane entry and exit distances of `b`, near and far planes chosen per lane.
     #[inline(always)]
-    fn slab(&self, b: &Aabb, alive: &Mask<N>) -> [f32; N] {
+    fn slab_terms(&self, b: &Aabb) -> (V, V) {
         let (lo, hi) = (b.min, b.max);
-        let mut out = [MISSED; N];
-        for l in 0..N {
-            let x0 = (lo.x - self.ox[l]) * self.ix[l];
-            let x1 = (hi.x - self.ox[l]) * self.ix[l];
-            let y0 = (lo.y - self.oy[l]) * self.iy[l];
-            let y1 = (hi.y - self.oy[l]) * self.iy[l];
-            let z0 = (lo.z - self.oz[l]) * self.iz[l];
-            let z1 = (hi.z - self.oz[l]) * self.iz[l];
-            let (nx, fx) = if self.ix[l] < 0.0 { (x1, x0) } else { (x0, x1) };
-            let (ny, fy) = if self.iy[l] < 0.0 { (y1, y0) } else { (y0, y1) };
-            let (nz, fz) = if self.iz[l] < 0.0 { (z1, z0) } else { (z0, z1) };
-            let mut t_near = self.t_lo[l];
-            t_near = if nx > t_near { nx } else { t_near };
-            t_near = if ny > t_near { ny } else { t_near };
-            t_near = if nz > t_near { nz } else { t_near };
-            let mut t_far = f32::INFINITY;
-            t_far = if fx < t_far { fx } else { t_far };
-            t_far = if fy < t_far { fy } else { t_far };
-            t_far = if fz < t_far { fz } else { t_far };
-            t_far *= FAR_SCALE;
-            t_far = if self.t_hi[l] < t_far {
-                self.t_hi[l]
-            } else {
-                t_far
-            };
-            out[l] = if alive[l] != 0 && t_near <= t_far {
-                t_near
-            } else {
-                MISSED
-            };
-        }
-        out
+        let x0 = V::splat(lo.x).sub(self.ox).mul(self.ix);
+        let x1 = V::splat(hi.x).sub(self.ox).mul(self.ix);
+        let y0 = V::splat(lo.y).sub(self.oy).mul(self.iy);
+        let y1 = V::splat(hi.y).sub(self.oy).mul(self.iy);
+        let z0 = V::splat(lo.z).sub(self.oz).mul(self.iz);
+        let z1 = V::splat(hi.z).sub(self.oz).mul(self.iz);
+        let (nx, fx) = (V::select(self.neg_x, x1, x0), V::select(self.neg_x, x0, x1));
+        let (ny, fy) = (V::select(self.neg_y, y1, y0), V::select(self.neg_y, y0, y1));
+        let (nz, fz) = (V::select(self.neg_z, z1, z0), V::select(self.neg_z, z0, z1));
+        self.fold(nx, ny, nz, fx, fy, fz)
+    }
+
+    /// [`QueryRay::slab`]'s fold of the slab terms into the entry and exit distances.
+    ///
+    /// [`QueryRay::slab`]: crate::bvh::QueryRay::slab
+    #[inline(always)]
+    fn fold(&self, nx: V, ny: V, nz: V, fx: V, fy: V, fz: V) -> (V, V) {
+        // `max(a, b)` keeps `b` when `a` is NaN: the NaN term drops out, as in the scalar fold.
+        let t_near = nz.max(ny.max(nx.max(self.t_lo)));
+        let t_far = fz.min(fy.min(fx.min(V::splat(f32::INFINITY))));
+        let t_far = self.t_hi.min(t_far.mul(V::splat(FAR_SCALE)));
+        (t_near, t_far)
     }
 
     /// Vertex `v` in every lane's (kx, ky, kz) order.
     #[inline(always)]
-    fn permuted(&self, v: Vec3) -> ([f32; N], [f32; N], [f32; N]) {
+    fn permuted(&self, v: Vec3) -> (V, V, V) {
         if let Some([kx, ky, kz]) = self.uniform {
-            let a = v.to_array();
-            return ([a[kx]; N], [a[ky]; N], [a[kz]; N]);
+            return (V::splat(v[kx]), V::splat(v[ky]), V::splat(v[kz]));
         }
-        let pick = |k: u32| {
-            if k == 0 {
-                v.x
-            } else if k == 1 {
-                v.y
-            } else {
-                v.z
-            }
-        };
-        let (mut x, mut y, mut z) = ([0.0; N], [0.0; N], [0.0; N]);
-        for l in 0..N {
-            x[l] = pick(self.kx[l]);
-            y[l] = pick(self.ky[l]);
-            z[l] = pick(self.kz[l]);
-        }
-        (x, y, z)
+        let (x, y, z) = (V::splat(v.x), V::splat(v.y), V::splat(v.z));
+        let p = &self.perm;
+        (
+            pick::<V>(p.x0, p.x1, x, y, z),
+            pick::<V>(p.y0, p.y1, x, y, z),
+            pick::<V>(p.z0, p.z1, x, y, z),
+        )
     }
 
-    /// The watertight test (`triangle::intersect`) of one triangle against the alive lanes.
-    /// Returns (lanes inside with `det != 0`, lanes needing the exact fallback, and the edge
-    /// functions and sheared z of the vertices for the candidates' `t`).
+    /// The watertight test (`triangle::intersect`) of one triangle against the `live` lanes.
+    /// Returns the lanes inside with `det != 0` (as far as the f32 edge functions tell), the
+    /// lanes needing the exact fallback (an edge function is exactly 0), and the edge
+    /// functions and vertex depths for the inside lanes' `t`.
     #[inline(always)]
-    fn triangle(&self, tri: &[Vec3; 3], alive: &Mask<N>) -> (u32, u32, Edges<N>) {
+    fn triangle(&self, tri: &[Vec3; 3], live: V::M) -> (u32, u32, Edges<V>) {
         let (p0x, p0y, p0z) = self.permuted(tri[0]);
         let (p1x, p1y, p1z) = self.permuted(tri[1]);
         let (p2x, p2y, p2z) = self.permuted(tri[2]);
-        let mut e = Edges {
-            e0: [0.0; N],
-            e1: [0.0; N],
-            e2: [0.0; N],
-            az: [0.0; N],
-            bz: [0.0; N],
-            cz: [0.0; N],
+        // a = p0 - org in the lane's axis order: the scalar test subtracts all three
+        // components and then picks, which gives the same values.
+        let akz = p0z.sub(self.okz);
+        let bkz = p1z.sub(self.okz);
+        let ckz = p2z.sub(self.okz);
+        let ax = p0x.sub(self.okx).sub(self.sx.mul(akz));
+        let ay = p0y.sub(self.oky).sub(self.sy.mul(akz));
+        let bx = p1x.sub(self.okx).sub(self.sx.mul(bkz));
+        let by = p1y.sub(self.oky).sub(self.sy.mul(bkz));
+        let cx = p2x.sub(self.okx).sub(self.sx.mul(ckz));
+        let cy = p2y.sub(self.oky).sub(self.sy.mul(ckz));
+        let e0 = cx.mul(by).sub(cy.mul(bx));
+        let e1 = ax.mul(cy).sub(ay.mul(cx));
+        let e2 = bx.mul(ay).sub(by.mul(ax));
+        let zero = V::splat(0.0);
+        let on_edge = e0.eq(zero).or(e1.eq(zero)).or(e2.eq(zero));
+        let pos = e0.ge(zero).and(e1.ge(zero)).and(e2.ge(zero));
+        let neg = e0.le(zero).and(e1.le(zero)).and(e2.le(zero));
+        let det = e0.add(e1).add(e2);
+        let inside = live.and(pos.or(neg)).and_not(on_edge).and_not(det.eq(zero));
+        let e = Edges {
+            e0,
+            e1,
+            e2,
+            det,
+            akz,
+            bkz,
+            ckz,
         };
-        let mut inside = [0u32; N];
-        let mut zero = [0u32; N];
-        for l in 0..N {
-            // a = p0 - org, in the lane's axis order (the same subtractions as the scalar
-            // test, which subtracts all three components and then picks).
-            let akx = p0x[l] - self.okx[l];
-            let aky = p0y[l] - self.oky[l];
-            let akz = p0z[l] - self.okz[l];
-            let bkx = p1x[l] - self.okx[l];
-            let bky = p1y[l] - self.oky[l];
-            let bkz = p1z[l] - self.okz[l];
-            let ckx = p2x[l] - self.okx[l];
-            let cky = p2y[l] - self.oky[l];
-            let ckz = p2z[l] - self.okz[l];
-            let ax = akx - self.sx[l] * akz;
-            let ay = aky - self.sy[l] * akz;
-            let bx = bkx - self.sx[l] * bkz;
-            let by = bky - self.sy[l] * bkz;
-            let cx = ckx - self.sx[l] * ckz;
-            let cy = cky - self.sy[l] * ckz;
-            let e0 = cx * by - cy * bx;
-            let e1 = ax * cy - ay * cx;
-            let e2 = bx * ay - by * ax;
-            let z = e0 == 0.0 || e1 == 0.0 || e2 == 0.0;
-            let inner =
-                (e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0) || (e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0);
-            let det = e0 + e1 + e2;
-            inside[l] = alive[l] & (!z && inner && det != 0.0) as u32;
-            zero[l] = alive[l] & z as u32;
-            e.e0[l] = e0;
-            e.e1[l] = e1;
-            e.e2[l] = e2;
-            e.az[l] = self.sz[l] * akz;
-            e.bz[l] = self.sz[l] * bkz;
-            e.cz[l] = self.sz[l] * ckz;
-        }
-        (bits(&inside), bits(&zero), e)
+        (inside.bits(), live.and(on_edge).bits(), e)
     }
 
-    /// The rest of the watertight test for a lane inside the triangle: `t`, `u`, `v` exactly
-    /// as `triangle::intersect` computes them.
+    /// The single-ray acceptance rule for lane `l`.
     #[inline(always)]
-    fn finish(e: &Edges<N>, l: usize) -> Option<TriHit> {
-        let (e0, e1, e2) = (e.e0[l], e.e1[l], e.e2[l]);
-        let det = e0 + e1 + e2;
-        let t_scaled = e0 * e.az[l] + e1 * e.bz[l] + e2 * e.cz[l];
-        let t = t_scaled / det;
-        if !(0.0..=f32::MAX).contains(&t) {
-            return None;
-        }
-        Some(TriHit {
-            t: t.abs(),
-            u: e1 / det,
-            v: e2 / det,
-        })
-    }
-
-    /// The single-ray acceptance rule for lane `l`: true when the hit was taken.
-    #[inline(always)]
-    fn accept<const ANY_HIT: bool>(&mut self, l: usize, h: TriHit, id: u32) -> bool {
+    fn accept<const ANY_HIT: bool>(
+        &mut self,
+        best: &mut Hit,
+        after: HitKey,
+        l: usize,
+        h: TriHit,
+        id: u32,
+    ) {
         // f32 -> f64 is exact, so these comparisons see the triangle's own t.
         let t = f64::from(h.t);
-        let best = &mut self.best[l];
         let better = t < best.t || (t == best.t && id < best.prim);
-        if !(better && self.after[l].precedes(t, id)) {
-            return false;
+        if !(better && after.precedes(t, id)) {
+            return;
         }
         *best = Hit {
             t,
@@ -558,48 +589,94 @@ impl<const N: usize> Packet<N> {
             u: h.u,
             v: h.v,
         };
+        let lane = V::mask(1 << l);
         if ANY_HIT {
-            self.t_hi[l] = f32::NEG_INFINITY;
+            self.t_hi = V::select(lane, V::splat(f32::NEG_INFINITY), self.t_hi);
             self.pending &= !(1 << l);
         } else {
-            self.t_hi[l] = upper_bound(t);
+            self.t_hi = V::select(lane, V::splat(upper_bound(t)), self.t_hi);
         }
-        true
+    }
+
+    /// Tests the triangles `first..first + count` of the leaf order against the `live` lanes.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn leaf<const ANY_HIT: bool>(
+        &mut self,
+        q: &mut Query<'_>,
+        tris: &[[Vec3; 3]],
+        ids: &[u32],
+        first: usize,
+        count: usize,
+        live: V::M,
+    ) {
+        for (tri, &id) in tris[first..first + count]
+            .iter()
+            .zip(&ids[first..first + count])
+        {
+            let (mut inside, mut zero, e) = self.triangle(tri, live);
+            if ANY_HIT {
+                inside &= self.pending;
+                zero &= self.pending;
+            }
+            // Leaf early-out (notes/coherent-traversal.md §4.1): no lane is in the triangle,
+            // so no division.
+            if inside | zero == 0 {
+                continue;
+            }
+            let (mut t, mut u, mut v) = ([0.0f32; MAX_LANES], [0.0; MAX_LANES], [0.0; MAX_LANES]);
+            if inside != 0 {
+                // triangle::intersect's t, u, v: the same products, sums and quotients.
+                let t_scaled =
+                    e.e0.mul(self.sz.mul(e.akz))
+                        .add(e.e1.mul(self.sz.mul(e.bkz)))
+                        .add(e.e2.mul(self.sz.mul(e.ckz)));
+                let tq = t_scaled.div(e.det);
+                // Rejects t < 0 (opposite signs), NaN and overflow.
+                let ok = tq.ge(V::splat(0.0)).and(tq.le(V::splat(f32::MAX)));
+                inside &= ok.bits();
+                tq.abs().store(&mut t);
+                e.e1.div(e.det).store(&mut u);
+                e.e2.div(e.det).store(&mut v);
+            }
+            let mut todo = inside | zero;
+            while todo != 0 {
+                let l = todo.trailing_zeros() as usize;
+                todo &= todo - 1;
+                let h = if zero & (1 << l) != 0 {
+                    // The lane is valid, so from_ray gives its TriRay (the scalar test's own).
+                    TriRay::from_ray(&q.rays[l]).and_then(|r| triangle::intersect(&r, tri))
+                } else {
+                    Some(TriHit {
+                        t: t[l],
+                        u: u[l],
+                        v: v[l],
+                    })
+                };
+                if let Some(h) = h {
+                    self.accept::<ANY_HIT>(&mut q.best[l], q.after[l], l, h, id);
+                }
+            }
+        }
     }
 }
 
-/// Edge functions and scaled vertex depths of one triangle in every lane.
-struct Edges<const N: usize> {
-    e0: [f32; N],
-    e1: [f32; N],
-    e2: [f32; N],
-    az: [f32; N],
-    bz: [f32; N],
-    cz: [f32; N],
+/// One packet's rays, keys and (running) closest hits, as the caller passed them.
+struct Query<'a> {
+    rays: &'a [Ray],
+    after: &'a [HitKey],
+    best: &'a mut [Hit],
 }
 
-/// A lane mask, 0 or 1 per lane. (`[bool; N]` would read better, but with it LLVM's cost
-/// model leaves the AVX2 kernel's lane loops scalar.)
-type Mask<const N: usize> = [u32; N];
-
-/// The mask as bits, lane `l` in bit `l`.
-#[inline(always)]
-fn bits<const N: usize>(m: &Mask<N>) -> u32 {
-    let mut b = 0u32;
-    for (l, &x) in m.iter().enumerate() {
-        b |= x << l;
-    }
-    b
-}
-
-/// Lanes whose entry distance is within their bound.
-#[inline(always)]
-fn alive<const N: usize>(t_near: &[f32; N], t_hi: &[f32; N]) -> Mask<N> {
-    let mut a = [0u32; N];
-    for l in 0..N {
-        a[l] = (t_near[l] <= t_hi[l]) as u32;
-    }
-    a
+/// Edge functions, their sum and the unscaled vertex depths of one triangle in every lane.
+struct Edges<V> {
+    e0: V,
+    e1: V,
+    e2: V,
+    det: V,
+    akz: V,
+    bkz: V,
+    ckz: V,
 }
 
 /// Packets whose directions spread wider than this (the cosine of every lane's direction to
@@ -615,47 +692,67 @@ thread_local! {
     static FORCE_PACKETS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// The driver: packets of `N` consecutive rays; incoherent ones are left to the caller
+/// The driver: packets of `V::N` consecutive rays; incoherent ones are left to the caller
 /// (their chunk indices in `deferred`).
 #[inline(always)]
-fn run<const N: usize, const ANY_HIT: bool>(
+fn run<V: Lanes, const ANY_HIT: bool>(
     bvh: &Bvh,
     rays: &[Ray],
     after: &[HitKey],
     hits: &mut [Hit],
     deferred: &mut Vec<u32>,
 ) {
-    assert!(N <= 32);
+    assert!(V::N <= MAX_LANES);
     assert_eq!(rays.len(), after.len());
     assert_eq!(rays.len(), hits.len());
-    let mut stack: Vec<Entry<N>> = Vec::with_capacity(bvh.stats().depth + 2);
+    // A depth-first walk that descends into one child and pushes the other holds at most one
+    // entry per level.
+    let mut stack = Stack {
+        node: vec![0; bvh.stats().depth + 1],
+        t_near: vec![V::splat(MISSED); bvh.stats().depth + 1],
+    };
     for (c, ((r, a), h)) in rays
-        .chunks(N)
-        .zip(after.chunks(N))
-        .zip(hits.chunks_mut(N))
+        .chunks(V::N)
+        .zip(after.chunks(V::N))
+        .zip(hits.chunks_mut(V::N))
         .enumerate()
     {
-        let mut p = Packet::<N>::new(r, a);
+        let mut p = Packet::<V>::new(r, a, h);
         if !p.coherent() {
             deferred.push(c as u32);
             continue;
         }
-        traverse::<N, ANY_HIT>(bvh, &mut p, &mut stack);
-        for (h, best) in h.iter_mut().zip(&p.best) {
-            *h = if best.prim == NO_PRIM {
-                Hit::MISS
-            } else {
-                *best
-            };
+        let mut q = Query {
+            rays: r,
+            after: a,
+            best: h,
+        };
+        if p.octant.is_some() {
+            traverse::<V, ANY_HIT, true>(bvh, &mut p, &mut q, &mut stack);
+        } else {
+            traverse::<V, ANY_HIT, false>(bvh, &mut p, &mut q, &mut stack);
+        }
+        for h in q.best.iter_mut() {
+            if h.prim == NO_PRIM {
+                *h = Hit::MISS;
+            }
         }
     }
 }
 
+/// The traversal stack: nodes and each lane's entry distance (`MISSED` for lanes that missed
+/// it), allocated once per batch.
+struct Stack<V> {
+    node: Vec<u32>,
+    t_near: Vec<V>,
+}
+
 #[inline(always)]
-fn traverse<const N: usize, const ANY_HIT: bool>(
+fn traverse<V: Lanes, const ANY_HIT: bool, const OCTANT: bool>(
     bvh: &Bvh,
-    p: &mut Packet<N>,
-    stack: &mut Vec<Entry<N>>,
+    p: &mut Packet<V>,
+    q: &mut Query<'_>,
+    stack: &mut Stack<V>,
 ) {
     let nodes = bvh.nodes();
     let (tris, ids) = (bvh.leaf_triangles(), bvh.original_ids());
@@ -665,85 +762,59 @@ fn traverse<const N: usize, const ANY_HIT: bool>(
     if p.pending == 0 {
         return;
     }
-    stack.clear();
-    let dir = p.mean_dir();
-    let all = [1u32; N];
-    let t_root = p.slab(root.aabb(), &all);
-    stack.push(Entry {
-        node: 0,
-        t_near: t_root,
-    });
-    while let Some(entry) = stack.pop() {
-        let live = alive(&entry.t_near, &p.t_hi);
-        let live_bits = bits(&live);
-        if live_bits == 0 {
-            continue;
-        }
-        let node = &nodes[entry.node as usize];
-        if node.is_leaf() {
-            let first = node.first_index as usize;
-            let count = node.prim_count as usize;
-            for (tri, &id) in tris[first..first + count]
-                .iter()
-                .zip(&ids[first..first + count])
-            {
-                let (inside, zero, e) = p.triangle(tri, &live);
-                let mut todo = inside | zero;
-                while todo != 0 {
-                    let l = todo.trailing_zeros() as usize;
-                    todo &= todo - 1;
-                    if ANY_HIT && p.pending & (1 << l) == 0 {
+    let (mut t_near, _) = p.slab::<OCTANT>(root.aabb(), V::mask(u32::MAX));
+    let mut index = 0usize;
+    let mut depth = 0usize;
+    loop {
+        // The lanes for which the node can still hold an accepted hit (the bound may have
+        // shrunk since it was pushed).
+        let live = t_near.le(p.t_hi);
+        if live.bits() != 0 {
+            let node = &nodes[index];
+            if node.is_leaf() {
+                let (first, count) = (node.first_index as usize, node.prim_count as usize);
+                p.leaf::<ANY_HIT>(q, tris, ids, first, count, live);
+                if ANY_HIT && p.pending == 0 {
+                    return;
+                }
+            } else {
+                let left = node.first_index as usize;
+                let (bl, br) = (nodes[left].aabb(), nodes[left + 1].aabb());
+                let (tl, hit_l) = p.slab::<OCTANT>(bl, live);
+                let (tr, hit_r) = p.slab::<OCTANT>(br, live);
+                match (hit_l.bits() != 0, hit_r.bits() != 0) {
+                    (true, true) => {
+                        // Nearer child first along the packet's mean direction.
+                        let gap = (bl.min + bl.max - br.min - br.max).dot(p.mean_dir);
+                        let (near, far) = if gap <= 0.0 {
+                            ((left, tl), (left + 1, tr))
+                        } else {
+                            ((left + 1, tr), (left, tl))
+                        };
+                        stack.node[depth] = far.0 as u32;
+                        stack.t_near[depth] = far.1;
+                        depth += 1;
+                        (index, t_near) = near;
                         continue;
                     }
-                    let h = if zero & (1 << l) != 0 {
-                        triangle::intersect(&p.tri_ray(l), tri)
-                    } else {
-                        Packet::<N>::finish(&e, l)
-                    };
-                    if let Some(h) = h {
-                        p.accept::<ANY_HIT>(l, h, id);
+                    (true, false) => {
+                        (index, t_near) = (left, tl);
+                        continue;
                     }
+                    (false, true) => {
+                        (index, t_near) = (left + 1, tr);
+                        continue;
+                    }
+                    (false, false) => {}
                 }
-            }
-            if ANY_HIT && p.pending == 0 {
-                return;
-            }
-        } else {
-            let left = node.first_index;
-            let tl = p.slab(nodes[left as usize].aabb(), &live);
-            let tr = p.slab(nodes[left as usize + 1].aabb(), &live);
-            let hit_l = bits(&alive(&tl, &p.t_hi)) != 0;
-            let hit_r = bits(&alive(&tr, &p.t_hi)) != 0;
-            match (hit_l, hit_r) {
-                (true, true) => {
-                    // Nearer child first along the packet's mean direction.
-                    let (bl, br) = (nodes[left as usize].aabb(), nodes[left as usize + 1].aabb());
-                    let gap = (bl.min + bl.max - br.min - br.max).dot(dir.into());
-                    let (near, far) = if gap <= 0.0 {
-                        ((left, tl), (left + 1, tr))
-                    } else {
-                        ((left + 1, tr), (left, tl))
-                    };
-                    stack.push(Entry {
-                        node: far.0,
-                        t_near: far.1,
-                    });
-                    stack.push(Entry {
-                        node: near.0,
-                        t_near: near.1,
-                    });
-                }
-                (true, false) => stack.push(Entry {
-                    node: left,
-                    t_near: tl,
-                }),
-                (false, true) => stack.push(Entry {
-                    node: left + 1,
-                    t_near: tr,
-                }),
-                (false, false) => {}
             }
         }
+        if depth == 0 {
+            return;
+        }
+        depth -= 1;
+        index = stack.node[depth] as usize;
+        t_near = stack.t_near[depth];
     }
 }
 
@@ -891,8 +962,15 @@ mod tests {
             1 => 1.0,
             _ => r() * 4.0 - 2.0,
         };
-        let mut checked = 0;
-        for _ in 0..2000 {
+        let (mut checked, mut octants) = (0, 0);
+        for round in 0..4000 {
+            // Every other packet has one direction sign per axis (zero components as +-0),
+            // for the shared-octant plane choice.
+            let signs = DVec3::new(
+                if r() < 0.5 { -1.0 } else { 1.0 },
+                if r() < 0.5 { -1.0 } else { 1.0 },
+                if r() < 0.5 { -1.0 } else { 1.0 },
+            );
             let lo = Vec3::new(
                 pick(&mut r) as f32,
                 pick(&mut r) as f32,
@@ -917,6 +995,7 @@ mod tests {
                     } else {
                         DVec3::new(pick(&mut r), pick(&mut r), pick(&mut r))
                     };
+                    let d = if round % 2 == 1 { d.abs() * signs } else { d };
                     Ray {
                         t_max: if r() < 0.5 { f64::INFINITY } else { r() * 8.0 },
                         ..Ray::new(o, d)
@@ -929,19 +1008,32 @@ mod tests {
                     prim: 0,
                 })
                 .collect();
-            let p = Packet::<16>::new(&rays, &keys);
-            let got = p.slab(&b, &[1; 16]);
-            for l in 0..16 {
+            let mut best = [Hit::MISS; 8];
+            let p = Packet::<Portable8>::new(&rays[..8], &keys[..8], &mut best);
+            let all = Portable8::mask(u32::MAX);
+            let mut got = [[0.0; MAX_LANES]; 2];
+            p.slab::<false>(&b, all).0.store(&mut got[0]);
+            p.slab::<true>(&b, all).0.store(&mut got[1]);
+            octants += p.octant.is_some() as usize;
+            let (mut lo, mut hi) = ([0.0; MAX_LANES], [0.0; MAX_LANES]);
+            p.t_lo.store(&mut lo);
+            p.t_hi.store(&mut hi);
+            for l in 0..8 {
+                if p.pending & (1 << l) == 0 {
+                    continue;
+                }
                 // Equal as numbers: the sign of a zero entry distance may differ (glam's
                 // max of -0 and +0), which no comparison sees.
                 let want = QueryRay::new(&rays[l])
-                    .and_then(|q| q.slab(&b, p.t_lo[l], p.t_hi[l]))
+                    .and_then(|q| q.slab(&b, lo[l], hi[l]))
                     .unwrap_or(MISSED);
-                assert_eq!(got[l], want, "lane {l}: {:?} {b:?}", rays[l]);
+                assert_eq!(got[0][l], want, "lane {l}: {:?} {b:?}", rays[l]);
+                assert_eq!(got[1][l], want, "octant, lane {l}: {:?} {b:?}", rays[l]);
                 checked += (want != MISSED) as usize;
             }
         }
-        assert!(checked > 1000, "{checked}");
+        assert!(checked > 2000, "{checked}");
+        assert!(octants > 1500, "{octants}");
     }
 
     #[test]

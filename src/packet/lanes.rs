@@ -1,0 +1,454 @@
+//! Lane vectors for the packet kernels: one small interface ([`Lanes`], [`Mask`]) over 16 f32
+//! lanes in an AVX-512 register, 8 lanes in an AVX2 register, and 8 lanes in a plain array for
+//! the portable kernel. The traversal is written once against this interface.
+//!
+//! Why explicit intrinsics: the previous kernel was lane loops over `[f32; N]` arrays left to
+//! LLVM's auto-vectoriser. `objdump` of its AVX-512 build shows most loops did vectorise, but
+//! next to scalar remnants (about 290 scalar `ss` instructions in the kernel: per-lane set-up,
+//! permutation picks, masks folded to bits lane by lane) and `[f32; N]` arrays kept in memory
+//! between loops. Here every value of a packet is one register and every mask a `k` register
+//! (AVX-512) or one vector (AVX2), whatever the optimiser's cost model decides.
+//!
+//! Every operation is the IEEE operation of the scalar code, lane by lane, so a lane rounds
+//! exactly as the scalar test does:
+//! - `add`, `sub`, `mul`, `div`, `sqrt` are the correctly rounded IEEE operations (no FMA:
+//!   separate `vmulps` and `vaddps`; no `rcp`/`rsqrt` approximations).
+//! - `max(a, b)` is `if a > b { a } else { b }` and `min(a, b)` is `if a < b { a } else { b }`:
+//!   x86's `maxps`/`minps` semantics (the second operand when either is NaN), which is what the
+//!   scalar slab fold writes out; never IEEE `maxNum`.
+//! - Comparisons are the ordered predicates of Rust's `<`, `<=`, `>`, `>=`, `==` (false when
+//!   either side is NaN).
+//!
+//! The AVX2 and AVX-512 types may only be used inside the `#[target_feature]` entry points of
+//! `packet.rs`, which are entered after `Kernel::available` checked the CPU. Their methods are
+//! `#[inline(always)]` so that they inline into those entry points, where the intrinsics can
+//! be inlined too (a helper carrying no target feature cannot inline an intrinsic by itself).
+
+/// A lane mask.
+pub(crate) trait Mask: Copy {
+    /// Lane `l` in bit `l`.
+    fn bits(self) -> u32;
+    /// `self & o`.
+    fn and(self, o: Self) -> Self;
+    /// `self | o`.
+    fn or(self, o: Self) -> Self;
+    /// `self & !o`.
+    fn and_not(self, o: Self) -> Self;
+}
+
+/// Lanes of f32 (see the module documentation for the semantics of each operation).
+pub(crate) trait Lanes: Copy {
+    /// Lane count.
+    const N: usize;
+    /// The mask type of comparisons.
+    type M: Mask;
+    fn splat(x: f32) -> Self;
+    /// The first `N` values of `a`.
+    fn load(a: &[f32; MAX_LANES]) -> Self;
+    /// Writes the lanes to the first `N` values of `a`.
+    fn store(self, a: &mut [f32; MAX_LANES]);
+    /// The mask of the lanes whose bit is set in `b`.
+    fn mask(b: u32) -> Self::M;
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn div(self, o: Self) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    /// `if self > o { self } else { o }`.
+    fn max(self, o: Self) -> Self;
+    /// `if self < o { self } else { o }`.
+    fn min(self, o: Self) -> Self;
+    fn lt(self, o: Self) -> Self::M;
+    fn le(self, o: Self) -> Self::M;
+    fn gt(self, o: Self) -> Self::M;
+    fn ge(self, o: Self) -> Self::M;
+    fn eq(self, o: Self) -> Self::M;
+    /// `if m { a } else { b }` per lane.
+    fn select(m: Self::M, a: Self, b: Self) -> Self;
+    /// The sum of the lanes, in some fixed order (used only for heuristics).
+    fn sum(self) -> f32;
+}
+
+/// The widest lane count of any kernel.
+pub(crate) const MAX_LANES: usize = 16;
+
+/// The portable kernel's lanes: plain arrays, so the build's baseline (SSE2 on x86-64) is all
+/// it needs. Masks hold 0 or 1 per lane (`[bool; 8]` keeps LLVM from vectorising the loops).
+#[derive(Clone, Copy)]
+pub(crate) struct Portable8([f32; 8]);
+
+#[derive(Clone, Copy)]
+pub(crate) struct PortableMask([u32; 8]);
+
+impl Mask for PortableMask {
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        let mut b = 0;
+        for (l, &x) in self.0.iter().enumerate() {
+            b |= x << l;
+        }
+        b
+    }
+    #[inline(always)]
+    fn and(self, o: Self) -> Self {
+        PortableMask(std::array::from_fn(|l| self.0[l] & o.0[l]))
+    }
+    #[inline(always)]
+    fn or(self, o: Self) -> Self {
+        PortableMask(std::array::from_fn(|l| self.0[l] | o.0[l]))
+    }
+    #[inline(always)]
+    fn and_not(self, o: Self) -> Self {
+        PortableMask(std::array::from_fn(|l| self.0[l] & !o.0[l] & 1))
+    }
+}
+
+impl Portable8 {
+    #[inline(always)]
+    fn map2(self, o: Self, f: impl Fn(f32, f32) -> f32) -> Self {
+        Portable8(std::array::from_fn(|l| f(self.0[l], o.0[l])))
+    }
+    #[inline(always)]
+    fn cmp(self, o: Self, f: impl Fn(f32, f32) -> bool) -> PortableMask {
+        PortableMask(std::array::from_fn(|l| f(self.0[l], o.0[l]) as u32))
+    }
+}
+
+impl Lanes for Portable8 {
+    const N: usize = 8;
+    type M = PortableMask;
+    #[inline(always)]
+    fn splat(x: f32) -> Self {
+        Portable8([x; 8])
+    }
+    #[inline(always)]
+    fn load(a: &[f32; MAX_LANES]) -> Self {
+        Portable8(std::array::from_fn(|l| a[l]))
+    }
+    #[inline(always)]
+    fn store(self, a: &mut [f32; MAX_LANES]) {
+        a[..8].copy_from_slice(&self.0);
+    }
+    #[inline(always)]
+    fn mask(b: u32) -> PortableMask {
+        PortableMask(std::array::from_fn(|l| (b >> l) & 1))
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self.map2(o, |a, b| a + b)
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self.map2(o, |a, b| a - b)
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.map2(o, |a, b| a * b)
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        self.map2(o, |a, b| a / b)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Portable8(self.0.map(f32::sqrt))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Portable8(self.0.map(f32::abs))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.map2(o, |a, b| if a > b { a } else { b })
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        self.map2(o, |a, b| if a < b { a } else { b })
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> PortableMask {
+        self.cmp(o, |a, b| a < b)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> PortableMask {
+        self.cmp(o, |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> PortableMask {
+        self.cmp(o, |a, b| a > b)
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> PortableMask {
+        self.cmp(o, |a, b| a >= b)
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> PortableMask {
+        self.cmp(o, |a, b| a == b)
+    }
+    #[inline(always)]
+    fn select(m: PortableMask, a: Self, b: Self) -> Self {
+        Portable8(std::array::from_fn(|l| {
+            if m.0[l] != 0 { a.0[l] } else { b.0[l] }
+        }))
+    }
+    #[inline(always)]
+    fn sum(self) -> f32 {
+        self.0.iter().sum()
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) use x86::{Avx2x8, Avx512x16};
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{Lanes, MAX_LANES, Mask};
+    use std::arch::x86_64::*;
+
+    /// 8 lanes in an AVX2 register; masks are vectors of all-ones / all-zeros lanes.
+    #[derive(Clone, Copy)]
+    pub(crate) struct Avx2x8(__m256);
+
+    #[derive(Clone, Copy)]
+    pub(crate) struct Avx2Mask(__m256);
+
+    // SAFETY (every `unsafe` block in the AVX2 impls): these values exist only inside
+    // `packet::x86::run_avx2`, entered after `Kernel::Avx2x8.available()` found AVX2 on this
+    // CPU; loads and stores stay inside the `MAX_LANES`-long arrays they are given.
+    impl Mask for Avx2Mask {
+        #[inline(always)]
+        fn bits(self) -> u32 {
+            unsafe { _mm256_movemask_ps(self.0) as u32 }
+        }
+        #[inline(always)]
+        fn and(self, o: Self) -> Self {
+            Avx2Mask(unsafe { _mm256_and_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn or(self, o: Self) -> Self {
+            Avx2Mask(unsafe { _mm256_or_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn and_not(self, o: Self) -> Self {
+            // andnot(a, b) = !a & b.
+            Avx2Mask(unsafe { _mm256_andnot_ps(o.0, self.0) })
+        }
+    }
+
+    impl Avx2x8 {
+        #[inline(always)]
+        fn cmp<const P: i32>(self, o: Self) -> Avx2Mask {
+            Avx2Mask(unsafe { _mm256_cmp_ps::<P>(self.0, o.0) })
+        }
+    }
+
+    impl Lanes for Avx2x8 {
+        const N: usize = 8;
+        type M = Avx2Mask;
+        #[inline(always)]
+        fn splat(x: f32) -> Self {
+            Avx2x8(unsafe { _mm256_set1_ps(x) })
+        }
+        #[inline(always)]
+        fn load(a: &[f32; MAX_LANES]) -> Self {
+            Avx2x8(unsafe { _mm256_loadu_ps(a.as_ptr()) })
+        }
+        #[inline(always)]
+        fn store(self, a: &mut [f32; MAX_LANES]) {
+            unsafe { _mm256_storeu_ps(a.as_mut_ptr(), self.0) }
+        }
+        #[inline(always)]
+        fn mask(b: u32) -> Avx2Mask {
+            unsafe {
+                let lane = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+                let set = _mm256_and_si256(_mm256_set1_epi32(b as i32), lane);
+                Avx2Mask(_mm256_castsi256_ps(_mm256_cmpeq_epi32(set, lane)))
+            }
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            Avx2x8(unsafe { _mm256_add_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            Avx2x8(unsafe { _mm256_sub_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            Avx2x8(unsafe { _mm256_mul_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            Avx2x8(unsafe { _mm256_div_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            Avx2x8(unsafe { _mm256_sqrt_ps(self.0) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            Avx2x8(unsafe {
+                _mm256_and_ps(self.0, _mm256_castsi256_ps(_mm256_set1_epi32(!(1 << 31))))
+            })
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            Avx2x8(unsafe { _mm256_max_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            Avx2x8(unsafe { _mm256_min_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn lt(self, o: Self) -> Avx2Mask {
+            self.cmp::<_CMP_LT_OQ>(o)
+        }
+        #[inline(always)]
+        fn le(self, o: Self) -> Avx2Mask {
+            self.cmp::<_CMP_LE_OQ>(o)
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> Avx2Mask {
+            self.cmp::<_CMP_GT_OQ>(o)
+        }
+        #[inline(always)]
+        fn ge(self, o: Self) -> Avx2Mask {
+            self.cmp::<_CMP_GE_OQ>(o)
+        }
+        #[inline(always)]
+        fn eq(self, o: Self) -> Avx2Mask {
+            self.cmp::<_CMP_EQ_OQ>(o)
+        }
+        #[inline(always)]
+        fn select(m: Avx2Mask, a: Self, b: Self) -> Self {
+            // blendv takes its second operand where the mask lane's sign bit is set.
+            Avx2x8(unsafe { _mm256_blendv_ps(b.0, a.0, m.0) })
+        }
+        #[inline(always)]
+        fn sum(self) -> f32 {
+            let mut a = [0.0f32; MAX_LANES];
+            self.store(&mut a);
+            a[..8].iter().sum()
+        }
+    }
+
+    /// 16 lanes in an AVX-512 register; masks are `k` registers.
+    #[derive(Clone, Copy)]
+    pub(crate) struct Avx512x16(__m512);
+
+    #[derive(Clone, Copy)]
+    pub(crate) struct Avx512Mask(__mmask16);
+
+    impl Mask for Avx512Mask {
+        #[inline(always)]
+        fn bits(self) -> u32 {
+            u32::from(self.0)
+        }
+        #[inline(always)]
+        fn and(self, o: Self) -> Self {
+            Avx512Mask(self.0 & o.0)
+        }
+        #[inline(always)]
+        fn or(self, o: Self) -> Self {
+            Avx512Mask(self.0 | o.0)
+        }
+        #[inline(always)]
+        fn and_not(self, o: Self) -> Self {
+            Avx512Mask(self.0 & !o.0)
+        }
+    }
+
+    impl Avx512x16 {
+        #[inline(always)]
+        fn cmp<const P: i32>(self, o: Self) -> Avx512Mask {
+            Avx512Mask(unsafe { _mm512_cmp_ps_mask::<P>(self.0, o.0) })
+        }
+    }
+
+    // SAFETY (every `unsafe` block in the AVX-512 impl): these values exist only inside
+    // `packet::x86::run_avx512`, entered after `Kernel::Avx512x16.available()` found
+    // AVX-512 F/VL/BW/DQ on this CPU; loads and stores cover exactly the `MAX_LANES`-long
+    // arrays they are given.
+    impl Lanes for Avx512x16 {
+        const N: usize = 16;
+        type M = Avx512Mask;
+        #[inline(always)]
+        fn splat(x: f32) -> Self {
+            Avx512x16(unsafe { _mm512_set1_ps(x) })
+        }
+        #[inline(always)]
+        fn load(a: &[f32; MAX_LANES]) -> Self {
+            Avx512x16(unsafe { _mm512_loadu_ps(a.as_ptr()) })
+        }
+        #[inline(always)]
+        fn store(self, a: &mut [f32; MAX_LANES]) {
+            unsafe { _mm512_storeu_ps(a.as_mut_ptr(), self.0) }
+        }
+        #[inline(always)]
+        fn mask(b: u32) -> Avx512Mask {
+            Avx512Mask(b as __mmask16)
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            Avx512x16(unsafe { _mm512_add_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            Avx512x16(unsafe { _mm512_sub_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            Avx512x16(unsafe { _mm512_mul_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            Avx512x16(unsafe { _mm512_div_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            Avx512x16(unsafe { _mm512_sqrt_ps(self.0) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            Avx512x16(unsafe { _mm512_abs_ps(self.0) })
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            Avx512x16(unsafe { _mm512_max_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            Avx512x16(unsafe { _mm512_min_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn lt(self, o: Self) -> Avx512Mask {
+            self.cmp::<_CMP_LT_OQ>(o)
+        }
+        #[inline(always)]
+        fn le(self, o: Self) -> Avx512Mask {
+            self.cmp::<_CMP_LE_OQ>(o)
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> Avx512Mask {
+            self.cmp::<_CMP_GT_OQ>(o)
+        }
+        #[inline(always)]
+        fn ge(self, o: Self) -> Avx512Mask {
+            self.cmp::<_CMP_GE_OQ>(o)
+        }
+        #[inline(always)]
+        fn eq(self, o: Self) -> Avx512Mask {
+            self.cmp::<_CMP_EQ_OQ>(o)
+        }
+        #[inline(always)]
+        fn select(m: Avx512Mask, a: Self, b: Self) -> Self {
+            // mask_blend takes its third operand where the mask bit is set.
+            Avx512x16(unsafe { _mm512_mask_blend_ps(m.0, b.0, a.0) })
+        }
+        #[inline(always)]
+        fn sum(self) -> f32 {
+            unsafe { _mm512_reduce_add_ps(self.0) }
+        }
+    }
+}
