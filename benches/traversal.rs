@@ -3,10 +3,16 @@
 //! returns the same hits (src/packet.rs tests); only the speed differs.
 //!
 //! `cargo bench --bench traversal`
+//!
+//! Times are wall time by default; `REFSHADE_BENCH_CPU=1 cargo bench --bench traversal` measures
+//! the thread's CPU time instead (`CLOCK_THREAD_CPUTIME_ID`), which on a shared machine does not
+//! count the time the benchmark spends descheduled behind other processes (the traversal is
+//! single-threaded, so on a quiet machine the two agree).
 
 mod common;
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{BenchmarkId, Criterion, Throughput};
 use glam::DVec3;
 use refshade::bvh::{BuildQuality, Traversal};
 use refshade::geometry::Geometry;
@@ -76,7 +82,7 @@ fn shadow_batches(g: &Geometry, cam: &[Vec<Ray>]) -> Vec<Vec<Ray>> {
         .collect()
 }
 
-fn traversal(c: &mut Criterion) {
+fn traversal<M: Measurement>(c: &mut Criterion<M>) {
     let tris = common::sphere(common::HEADLINE_N);
     let mut geo = Geometry::new(&tris, Vec::new(), BuildQuality::Medium).unwrap();
     let cam = common::camera_batches(&common::camera(512, 512));
@@ -107,5 +113,74 @@ fn traversal(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, traversal);
-criterion_main!(benches);
+/// The calling thread's CPU time.
+struct ThreadCpuTime;
+
+fn thread_cpu_time() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant Linux defines.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
+impl Measurement for ThreadCpuTime {
+    type Intermediate = Duration;
+    type Value = Duration;
+    fn start(&self) -> Duration {
+        thread_cpu_time()
+    }
+    fn end(&self, start: Duration) -> Duration {
+        thread_cpu_time() - start
+    }
+    fn add(&self, a: &Duration, b: &Duration) -> Duration {
+        *a + *b
+    }
+    fn zero(&self) -> Duration {
+        Duration::ZERO
+    }
+    fn to_f64(&self, v: &Duration) -> f64 {
+        v.as_nanos() as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &NanosFormatter
+    }
+}
+
+/// Nanoseconds shown as ms, throughput as Melem/s (the units of the wall-time reports).
+struct NanosFormatter;
+
+impl ValueFormatter for NanosFormatter {
+    fn scale_values(&self, _typical_ns: f64, values: &mut [f64]) -> &'static str {
+        values.iter_mut().for_each(|v| *v *= 1e-6);
+        "ms (cpu)"
+    }
+    fn scale_throughputs(&self, _typical: f64, t: &Throughput, values: &mut [f64]) -> &'static str {
+        let n = match *t {
+            Throughput::Elements(n) | Throughput::ElementsAndBytes { elements: n, .. } => n,
+            Throughput::Bytes(n) | Throughput::BytesDecimal(n) | Throughput::Bits(n) => n,
+        };
+        values.iter_mut().for_each(|v| *v = n as f64 * 1e3 / *v);
+        "Melem/s"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+fn main() {
+    if std::env::var_os("REFSHADE_BENCH_CPU").is_some_and(|v| v == "1") {
+        let mut c = Criterion::default()
+            .with_measurement(ThreadCpuTime)
+            .configure_from_args();
+        traversal(&mut c);
+        c.final_summary();
+    } else {
+        let mut c = Criterion::default().configure_from_args();
+        traversal(&mut c);
+        c.final_summary();
+    }
+}

@@ -35,7 +35,7 @@ use lanes::{Lanes, MAX_LANES, Mask, Portable8};
 
 use crate::bvh::{Bvh, FAR_SCALE, lower_bound, upper_bound};
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
-use crate::triangle::{self, TriHit, TriRay};
+use crate::triangle::{self, TriRay};
 
 /// Which compiled packet kernel runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -569,26 +569,24 @@ impl<V: Lanes> Packet<V> {
 
     /// The single-ray acceptance rule for lane `l`.
     #[inline(always)]
+    /// `t` is the triangle test's; `uv` gives its `u`, `v`, computed only for a hit taken.
     fn accept<const ANY_HIT: bool>(
         &mut self,
-        best: &mut Hit,
-        after: HitKey,
+        q: &mut Query<'_>,
         l: usize,
-        h: TriHit,
+        t: f32,
         id: u32,
+        uv: impl FnOnce() -> (f32, f32),
     ) {
         // f32 -> f64 is exact, so these comparisons see the triangle's own t.
-        let t = f64::from(h.t);
+        let t = f64::from(t);
+        let best = &mut q.best[l];
         let better = t < best.t || (t == best.t && id < best.prim);
-        if !(better && after.precedes(t, id)) {
+        if !(better && q.after[l].precedes(t, id)) {
             return;
         }
-        *best = Hit {
-            t,
-            prim: id,
-            u: h.u,
-            v: h.v,
-        };
+        let (u, v) = uv();
+        *best = Hit { t, prim: id, u, v };
         let lane = V::mask(1 << l);
         if ANY_HIT {
             self.t_hi = V::select(lane, V::splat(f32::NEG_INFINITY), self.t_hi);
@@ -624,9 +622,11 @@ impl<V: Lanes> Packet<V> {
             if inside | zero == 0 {
                 continue;
             }
-            let (mut t, mut u, mut v) = ([0.0f32; MAX_LANES], [0.0; MAX_LANES], [0.0; MAX_LANES]);
+            let mut t = [0.0f32; MAX_LANES];
+            let (mut e1, mut e2, mut det) =
+                ([0.0f32; MAX_LANES], [0.0; MAX_LANES], [0.0; MAX_LANES]);
             if inside != 0 {
-                // triangle::intersect's t, u, v: the same products, sums and quotients.
+                // triangle::intersect's t: the same products, sums and quotient.
                 let t_scaled =
                     e.e0.mul(self.sz.mul(e.akz))
                         .add(e.e1.mul(self.sz.mul(e.bkz)))
@@ -636,25 +636,23 @@ impl<V: Lanes> Packet<V> {
                 let ok = tq.ge(V::splat(0.0)).and(tq.le(V::splat(f32::MAX)));
                 inside &= ok.bits();
                 tq.abs().store(&mut t);
-                e.e1.div(e.det).store(&mut u);
-                e.e2.div(e.det).store(&mut v);
+                // u and v only for the hits taken (a scalar quotient rounds as a lane does).
+                e.e1.store(&mut e1);
+                e.e2.store(&mut e2);
+                e.det.store(&mut det);
             }
             let mut todo = inside | zero;
             while todo != 0 {
                 let l = todo.trailing_zeros() as usize;
                 todo &= todo - 1;
-                let h = if zero & (1 << l) != 0 {
+                if zero & (1 << l) != 0 {
                     // The lane is valid, so from_ray gives its TriRay (the scalar test's own).
-                    TriRay::from_ray(&q.rays[l]).and_then(|r| triangle::intersect(&r, tri))
+                    let h = TriRay::from_ray(&q.rays[l]).and_then(|r| triangle::intersect(&r, tri));
+                    if let Some(h) = h {
+                        self.accept::<ANY_HIT>(q, l, h.t, id, || (h.u, h.v));
+                    }
                 } else {
-                    Some(TriHit {
-                        t: t[l],
-                        u: u[l],
-                        v: v[l],
-                    })
-                };
-                if let Some(h) = h {
-                    self.accept::<ANY_HIT>(&mut q.best[l], q.after[l], l, h, id);
+                    self.accept::<ANY_HIT>(q, l, t[l], id, || (e1[l] / det[l], e2[l] / det[l]));
                 }
             }
         }
