@@ -247,6 +247,17 @@ struct Packet<V: Lanes> {
 const AABB_MAX: usize = 4;
 const _: () = assert!(std::mem::size_of::<Aabb>() == 8 * std::mem::size_of::<f32>());
 
+const _: () = assert!(std::mem::size_of::<[Vec3; 3]>() == 9 * std::mem::size_of::<f32>());
+
+/// Coordinate `k % 3` of vertex `k / 3` of `tri`.
+#[inline(always)]
+fn coordinate(tri: &[Vec3; 3], k: usize) -> f32 {
+    debug_assert!(k < 9);
+    // SAFETY: `Vec3` is `#[repr(C)] { x, y, z: f32 }`, so `[Vec3; 3]` is 9 contiguous f32s
+    // (size asserted above) and `k < 9` names one of them.
+    unsafe { *(tri as *const [Vec3; 3] as *const f32).add(k) }
+}
+
 /// The f32 at offset `k` of `b` (`k < 3`: `min[k]`; `4 <= k < 7`: `max[k - 4]`).
 #[inline(always)]
 fn plane(b: &Aabb, k: usize) -> f32 {
@@ -276,17 +287,10 @@ impl<V: Lanes> Packet<V> {
         debug_assert!(rays.len() <= V::N && rays.len() == after.len());
         debug_assert!(rays.len() == best.len());
         // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
-        let mut a = [[0.0f32; MAX_LANES]; 6];
-        a[5] = [1.0; MAX_LANES];
+        let [ox, oy, oz, dx, dy, dz] = V::load_rays(rays);
         let mut lo = [0.0f32; MAX_LANES];
         let mut hi = [f32::NEG_INFINITY; MAX_LANES];
         for (l, ((r, &k), b)) in rays.iter().zip(after).zip(best).enumerate() {
-            a[0][l] = r.origin.x as f32;
-            a[1][l] = r.origin.y as f32;
-            a[2][l] = r.origin.z as f32;
-            a[3][l] = r.dir.x as f32;
-            a[4][l] = r.dir.y as f32;
-            a[5][l] = r.dir.z as f32;
             lo[l] = lower_bound(k);
             hi[l] = upper_bound(r.t_max);
             *b = Hit {
@@ -294,7 +298,6 @@ impl<V: Lanes> Packet<V> {
                 ..Hit::MISS
             };
         }
-        let [ox, oy, oz, dx, dy, dz] = a.map(|v| V::load(&v));
         let (zero, inf) = (V::splat(0.0), V::splat(f32::INFINITY));
 
         // TriRay::from_ray: a lane hits nothing unless its origin and direction are finite
@@ -413,7 +416,8 @@ impl<V: Lanes> Packet<V> {
             okz: pick::<V>(perm.z0, perm.z1, ox, oy, oz),
             sx: dkx.div(dkz),
             sy: dky.div(dkz),
-            sz: one.div(dkz),
+            // 1 / d[kz] is the slab test's reciprocal of that component.
+            sz: pick::<V>(perm.z0, perm.z1, ix, iy, iz),
             perm,
             uniform,
             t_lo: V::load(&lo),
@@ -511,12 +515,15 @@ impl<V: Lanes> Packet<V> {
         (t_near, t_far)
     }
 
-    /// Vertex `v` in every lane's (kx, ky, kz) order.
+    /// Vertex `i` of `tri` in every lane's (kx, ky, kz) order.
     #[inline(always)]
-    fn permuted(&self, v: Vec3) -> (V, V, V) {
+    fn permuted(&self, tri: &[Vec3; 3], i: usize) -> (V, V, V) {
         if let Some([kx, ky, kz]) = self.uniform {
-            return (V::splat(v[kx]), V::splat(v[ky]), V::splat(v[kz]));
+            // A load at a packet-constant offset (`v[k]` compiles to a chain of branches).
+            let c = |k: usize| V::splat(coordinate(tri, 3 * i + k));
+            return (c(kx), c(ky), c(kz));
         }
+        let v = tri[i];
         let (x, y, z) = (V::splat(v.x), V::splat(v.y), V::splat(v.z));
         let p = &self.perm;
         (
@@ -532,9 +539,9 @@ impl<V: Lanes> Packet<V> {
     /// functions and vertex depths for the inside lanes' `t`.
     #[inline(always)]
     fn triangle(&self, tri: &[Vec3; 3], live: V::M) -> (u32, u32, Edges<V>) {
-        let (p0x, p0y, p0z) = self.permuted(tri[0]);
-        let (p1x, p1y, p1z) = self.permuted(tri[1]);
-        let (p2x, p2y, p2z) = self.permuted(tri[2]);
+        let (p0x, p0y, p0z) = self.permuted(tri, 0);
+        let (p1x, p1y, p1z) = self.permuted(tri, 1);
+        let (p2x, p2y, p2z) = self.permuted(tri, 2);
         // a = p0 - org in the lane's axis order: the scalar test subtracts all three
         // components and then picks, which gives the same values.
         let akz = p0z.sub(self.okz);
@@ -1032,6 +1039,41 @@ mod tests {
         }
         assert!(checked > 2000, "{checked}");
         assert!(octants > 1500, "{octants}");
+    }
+
+    #[test]
+    fn simd_ray_loads_equal_the_scalar_conversion() {
+        // The AVX-512 transpose against `as f32`, bit for bit, for every packet length.
+        #[cfg(target_arch = "x86_64")]
+        if Kernel::Avx512x16.available() {
+            let mut r = rng(23);
+            let rays: Vec<Ray> = (0..16)
+                .map(|_| {
+                    let v = |r: &mut dyn FnMut() -> f64| (r() - 0.5) * 1e3;
+                    Ray::new(
+                        DVec3::new(v(&mut r), v(&mut r), v(&mut r)),
+                        DVec3::new(v(&mut r), -0.0, v(&mut r)),
+                    )
+                })
+                .collect();
+            for n in 0..=16 {
+                let got = Avx512x16::load_rays(&rays[..n]);
+                let mut lanes = [[0.0f32; MAX_LANES]; 6];
+                for (v, a) in got.iter().zip(&mut lanes) {
+                    v.store(a);
+                }
+                for l in 0..16 {
+                    let want = match rays[..n].get(l) {
+                        Some(r) => [r.origin.as_vec3(), r.dir.as_vec3()],
+                        None => [Vec3::ZERO, Vec3::Z],
+                    };
+                    let want = [want[0].to_array(), want[1].to_array()].concat();
+                    for (c, (got, want)) in lanes.iter().zip(&want).enumerate() {
+                        assert_eq!(got[l].to_bits(), want.to_bits(), "n {n} lane {l} c {c}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -24,6 +24,8 @@
 //! `#[inline(always)]` so that they inline into those entry points, where the intrinsics can
 //! be inlined too (a helper carrying no target feature cannot inline an intrinsic by itself).
 
+use crate::ray::Ray;
+
 /// A lane mask.
 pub(crate) trait Mask: Copy {
     /// Lane `l` in bit `l`.
@@ -68,6 +70,30 @@ pub(crate) trait Lanes: Copy {
     fn select(m: Self::M, a: Self, b: Self) -> Self;
     /// The sum of the lanes, in some fixed order (used only for heuristics).
     fn sum(self) -> f32;
+    /// `as f32` of the rays' origins and directions as lanes `[ox, oy, oz, dx, dy, dz]`, lane
+    /// `l` from `rays[l]` (at most `N` rays); lanes without a ray get origin 0 and direction
+    /// (0, 0, 1).
+    #[inline(always)]
+    fn load_rays(rays: &[Ray]) -> [Self; 6] {
+        load_rays_scalar(rays)
+    }
+}
+
+/// [`Lanes::load_rays`] one value at a time.
+#[inline(always)]
+fn load_rays_scalar<V: Lanes>(rays: &[Ray]) -> [V; 6] {
+    let mut a = [[0.0f32; MAX_LANES]; 6];
+    a[5] = [1.0; MAX_LANES];
+    for (l, r) in rays.iter().enumerate().take(V::N) {
+        // f64 -> f32 as glam's as_vec3: round to nearest.
+        a[0][l] = r.origin.x as f32;
+        a[1][l] = r.origin.y as f32;
+        a[2][l] = r.origin.z as f32;
+        a[3][l] = r.dir.x as f32;
+        a[4][l] = r.dir.y as f32;
+        a[5][l] = r.dir.z as f32;
+    }
+    a.map(|v| V::load(&v))
 }
 
 /// The widest lane count of any kernel.
@@ -203,8 +229,18 @@ pub(crate) use x86::{Avx2x8, Avx512x16};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{Lanes, MAX_LANES, Mask};
+    use super::{Lanes, MAX_LANES, Mask, load_rays_scalar};
+    use crate::ray::Ray;
+    use glam::DVec3;
     use std::arch::x86_64::*;
+    use std::mem::{offset_of, size_of};
+
+    /// A [`Ray`] starts with its origin and direction as six consecutive f64s (`Ray` is not
+    /// `#[repr(C)]`, so this is checked rather than assumed; otherwise the scalar loads run).
+    const RAY_STARTS_WITH_SIX_F64: bool = offset_of!(Ray, origin) == 0
+        && offset_of!(Ray, dir) == size_of::<DVec3>()
+        && size_of::<DVec3>() == 3 * size_of::<f64>()
+        && size_of::<Ray>() >= 6 * size_of::<f64>();
 
     /// 8 lanes in an AVX2 register; masks are vectors of all-ones / all-zeros lanes.
     #[derive(Clone, Copy)]
@@ -449,6 +485,69 @@ mod x86 {
         #[inline(always)]
         fn sum(self) -> f32 {
             unsafe { _mm512_reduce_add_ps(self.0) }
+        }
+        /// One masked 6-double load and one conversion per ray, then a 16 x 8 -> 8 x 16
+        /// transpose in registers (three rounds of two-source permutes). Lane by lane the same
+        /// round-to-nearest conversion as `as f32`; it replaces 96 scalar conversions and
+        /// stores whose reload as vectors stalled on store forwarding.
+        #[inline(always)]
+        fn load_rays(rays: &[Ray]) -> [Self; 6] {
+            if !RAY_STARTS_WITH_SIX_F64 {
+                return load_rays_scalar(rays);
+            }
+            // No closures or `array::from_fn` here: a closure does not inherit the entry
+            // point's target features, so the intrinsics in it were not inlined (measured:
+            // a quarter slower).
+            unsafe {
+                let missing = _mm512_setr_pd(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
+                // z[j]: rays 2j (elements 0..8) and 2j + 1 (8..16), each [ox oy oz dx dy dz 0 0].
+                let mut z = [_mm512_setzero_ps(); 8];
+                for (j, z) in z.iter_mut().enumerate() {
+                    let mut pair = [_mm256_setzero_ps(); 2];
+                    for (k, p) in pair.iter_mut().enumerate() {
+                        let l = 2 * j + k;
+                        let r = if l < rays.len() {
+                            // SAFETY (with the block's): mask 0x3f reads only the first six
+                            // f64s of `rays[l]`, which RAY_STARTS_WITH_SIX_F64 shows are its
+                            // origin and direction; masked-off lanes are not accessed.
+                            _mm512_mask_loadu_pd(missing, 0x3f, (&rays[l] as *const Ray).cast())
+                        } else {
+                            missing
+                        };
+                        *p = _mm512_cvtpd_ps(r);
+                    }
+                    *z = _mm512_insertf32x8::<1>(_mm512_castps256_ps512(pair[0]), pair[1]);
+                }
+                // Round 1, per group g of 4 rays: lo[g] = components 0..4 of those rays
+                // (ray-major), hi[g] = components 4..8.
+                let i_lo =
+                    _mm512_setr_epi32(0, 1, 2, 3, 8, 9, 10, 11, 16, 17, 18, 19, 24, 25, 26, 27);
+                let i_hi = _mm512_add_epi32(i_lo, _mm512_set1_epi32(4));
+                let (mut lo, mut hi) = ([_mm512_setzero_ps(); 4], [_mm512_setzero_ps(); 4]);
+                for g in 0..4 {
+                    lo[g] = _mm512_permutex2var_ps(z[2 * g], i_lo, z[2 * g + 1]);
+                    hi[g] = _mm512_permutex2var_ps(z[2 * g], i_hi, z[2 * g + 1]);
+                }
+                // Round 2, per 8 rays: two components, each over the 8 rays.
+                let i_01 =
+                    _mm512_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28, 1, 5, 9, 13, 17, 21, 25, 29);
+                let i_23 = _mm512_add_epi32(i_01, _mm512_set1_epi32(2));
+                let mut c = [[_mm512_setzero_ps(); 2]; 3];
+                for h in 0..2 {
+                    c[0][h] = _mm512_permutex2var_ps(lo[2 * h], i_01, lo[2 * h + 1]);
+                    c[1][h] = _mm512_permutex2var_ps(lo[2 * h], i_23, lo[2 * h + 1]);
+                    c[2][h] = _mm512_permutex2var_ps(hi[2 * h], i_01, hi[2 * h + 1]);
+                }
+                // Round 3: rays 0..8 and 8..16 of one component (128-bit lanes 0,1 or 2,3).
+                [
+                    Avx512x16(_mm512_shuffle_f32x4::<0x44>(c[0][0], c[0][1])),
+                    Avx512x16(_mm512_shuffle_f32x4::<0xee>(c[0][0], c[0][1])),
+                    Avx512x16(_mm512_shuffle_f32x4::<0x44>(c[1][0], c[1][1])),
+                    Avx512x16(_mm512_shuffle_f32x4::<0xee>(c[1][0], c[1][1])),
+                    Avx512x16(_mm512_shuffle_f32x4::<0x44>(c[2][0], c[2][1])),
+                    Avx512x16(_mm512_shuffle_f32x4::<0xee>(c[2][0], c[2][1])),
+                ]
+            }
         }
     }
 }
