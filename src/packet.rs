@@ -16,13 +16,19 @@
 //!   `a * b + c` into an FMA), so a SIMD lane and the scalar code round identically. Lanes whose
 //!   edge functions hit exactly 0 take the scalar test itself (its f64 fallback), and the
 //!   acceptance of a hit (`t`, the key, ties on the id) is the scalar f64 code.
-//! - **Kernels** are one generic body instantiated per lane count and compiled for AVX-512,
-//!   AVX2 or plain SSE2 through `#[target_feature]`; which one runs is decided at run time
-//!   ([`Kernel`]), never by build flags, so reference images do not depend on the build.
+//! - **Kernels** are one generic body over a lane vector type (`lanes.rs`: 16 lanes in
+//!   AVX-512 registers with `k`-register masks, 8 in AVX2 registers, 8 in plain arrays),
+//!   compiled for AVX-512, AVX2 or plain SSE2 through `#[target_feature]` entry points; which
+//!   one runs is decided at run time ([`Kernel`]), never by build flags, so reference images
+//!   do not depend on the build.
 //! - **Traversal**: a shared stack of (node, per-lane entry distance); a lane is alive at a node
-//!   while its entry distance is within its own current bound; the nearer child (for the first
-//!   alive lane) is visited first; a leaf's triangles are tested against all alive lanes, and
-//!   the division for `t` is done only for the lanes inside a triangle.
+//!   while its entry distance is within its own current bound; the nearer child along the
+//!   packet's mean direction is visited first and the other pushed. When every valid lane has
+//!   the same direction signs (nearly every camera and point-light shadow packet) the near and
+//!   far slab planes are chosen once per packet, as Embree's `nearX`/`farX` offsets. A leaf's
+//!   triangles are tested against all alive lanes; the division for `t` is done only when a
+//!   lane is inside a triangle (notes/coherent-traversal.md §4.1), `u` and `v` only for a hit
+//!   that is taken.
 
 mod lanes;
 
