@@ -20,15 +20,23 @@ fn build(c: &mut Criterion) {
     for n in SIZES {
         let tris = common::sphere(n);
         g.throughput(Throughput::Elements(tris.len() as u64));
-        g.bench_with_input(BenchmarkId::new("medium", tris.len()), &tris, |b, t| {
-            b.iter(|| Bvh::build(black_box(t), BuildQuality::Medium).unwrap())
+        let q = BuildQuality::default();
+        g.bench_with_input(BenchmarkId::new(q.name(), tris.len()), &tris, |b, t| {
+            b.iter(|| Bvh::build(black_box(t), q).unwrap())
         });
     }
-    // The presets at 100k and 1M triangles, for the build-time target.
+    // The other presets at 100k and 1M triangles, for the build-time target.
     for n in [158, 500] {
         let tris = common::sphere(n);
         g.throughput(Throughput::Elements(tris.len() as u64));
-        for q in [BuildQuality::VeryFast, BuildQuality::Fast] {
+        for q in [
+            BuildQuality::VeryFast,
+            BuildQuality::Fast,
+            BuildQuality::Medium,
+        ]
+        .into_iter()
+        .filter(|&q| q != BuildQuality::default())
+        {
             g.bench_with_input(BenchmarkId::new(q.name(), tris.len()), &tris, |b, t| {
                 b.iter(|| Bvh::build(black_box(t), q).unwrap())
             });

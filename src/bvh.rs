@@ -55,14 +55,18 @@ pub(crate) const FAR_SCALE: f32 = (1.0 + 2.0 * gamma(3.0)) as f32;
 const CULL_SLACK: f32 = 32.0 * f32::EPSILON;
 
 /// How much effort the build spends on tree quality; each maps to an obvhs preset.
+///
+/// The default is `VeryFast`: at 998,000 triangles it builds in 0.43-0.49 s against medium's
+/// 0.63-0.81 s, and renders the headline scenes with 1.1-1.8 % more instructions
+/// (results/performance.md, "BVH build"); `--bvh medium` buys that back for long renders.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum BuildQuality {
     /// `very_fast_build`: PLOC search distance 1, little reinsertion.
+    #[default]
     VeryFast,
     /// `fast_build`.
     Fast,
     /// `medium_build`: about Embree's build time with faster traversal (obvhs docs).
-    #[default]
     Medium,
     /// `slow_build` without its spatial pre-splits (which `build_bvh2` ignores).
     Slow,
