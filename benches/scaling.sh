@@ -18,8 +18,8 @@ for n in 50 158 500; do
     sed "s/tessellation = 158/tessellation = $n/" benches/scenes/sphere100k.toml > "$T/sphere_n$n.toml"
 done
 row() { "$R" bench --runs 3 "$@" 2>/dev/null | grep '^| sphere'; }
-echo "| config | scene | resolution | spp | triangles | load + build s | render s, median (range) | M samples/s | process s, median (range) | peak MB |"
-echo "|---|---|---|---|---|---|---|---|---|---|"
+echo "| config | scene | resolution | spp | triangles | load + build s | render s, median (range) | M samples/s | process s, median (range) | peak MB | error vs reference |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|"
 for round in $(seq "$ROUNDS"); do
     for n in 50 158 500; do
         echo "| triangles (round $round) $(row --scene "$T/sphere_n$n.toml" --spp 16)"
