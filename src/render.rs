@@ -180,28 +180,46 @@ fn block_order(t: &Tile) -> Vec<(u32, u32)> {
     order
 }
 
+/// Samples of one pixel that travel together in a batch: 16, one AVX-512 packet, so a packet's
+/// rays span one pixel instead of 4 x 4 pixels (its footprint is 16 times smaller).
+const SAMPLE_GROUP: u32 = 16;
+
+/// Rays per batch: the tracer's buffers stay in L1/L2.
+const BATCH_RAYS: usize = 256;
+
 // Not inlined, so profilers and benches/instructions.sh can count a tile's work by its name.
 #[inline(never)]
 fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
     let s = &scene.settings;
     let n = (t.w * t.h) as usize;
     let order = block_order(t);
-    // Sums in ray order; each pixel's samples are still added in sample-index order.
+    // Sums in ray order; each pixel's samples are still added in sample-index order: groups of
+    // sample indices in ascending order, and within a batch a pixel's samples in order.
     let mut sums = vec![PixelSum::default(); n];
-    let mut rays = Vec::with_capacity(n);
-    let mut out = vec![DVec4::ZERO; n];
+    let mut rays = Vec::with_capacity(BATCH_RAYS.max(SAMPLE_GROUP as usize));
+    let mut out = vec![DVec4::ZERO; BATCH_RAYS.max(SAMPLE_GROUP as usize)];
     let mut counters = Counters::default();
     let mut tracer = Tracer::default();
-    for index in 0..s.spp {
-        rays.clear();
-        for &(dx, dy) in &order {
-            let (x, y) = (t.x0 + dx, t.y0 + dy);
-            let (ox, oy) = s.sampler.offset(x, y, index, s.spp, s.seed);
-            rays.push(scene.camera.ray(x as f64 + ox, y as f64 + oy));
-        }
-        tracer.trace_batch(scene, &rays, &mut out, &mut counters);
-        for (sum, c) in sums.iter_mut().zip(&out) {
-            sum.add(*c);
+    for s0 in (0..s.spp).step_by(SAMPLE_GROUP as usize) {
+        let g = SAMPLE_GROUP.min(s.spp - s0) as usize;
+        let chunk = (BATCH_RAYS / g).max(1);
+        for (c, pixels) in order.chunks(chunk).enumerate() {
+            rays.clear();
+            for &(dx, dy) in pixels {
+                let (x, y) = (t.x0 + dx, t.y0 + dy);
+                for index in s0..s0 + g as u32 {
+                    let (ox, oy) = s.sampler.offset(x, y, index, s.spp, s.seed);
+                    rays.push(scene.camera.ray(x as f64 + ox, y as f64 + oy));
+                }
+            }
+            let out = &mut out[..rays.len()];
+            tracer.trace_batch(scene, &rays, out, &mut counters);
+            let sums = &mut sums[c * chunk..c * chunk + pixels.len()];
+            for (sum, cs) in sums.iter_mut().zip(out.chunks(g)) {
+                for &v in cs {
+                    sum.add(v);
+                }
+            }
         }
     }
     let mut pixels = vec![[0.0; 4]; n];
