@@ -18,6 +18,7 @@
 use crate::lighting;
 use crate::ray::{Hit, HitKey, Ray};
 use crate::scene::{Scene, Settings};
+use crate::shade_lanes::{self, LANES, ShadingKernel, SurfaceLanes};
 use crate::shading::{self, BackFaces, ClampMode};
 use crate::surface::{Surface, surface};
 use glam::{DVec3, DVec4};
@@ -81,8 +82,12 @@ pub struct Tracer {
     layer_rays: Vec<Ray>,
     layer_keys: Vec<HitKey>,
     hits: Vec<Hit>,
-    /// Surfaces waiting for their shadow rays (shadows only), with their ray's index.
+    /// Hits for the shading lanes (`shade_lanes::eligible`), with their ray's index.
+    lane_hits: Vec<(u32, Hit)>,
+    /// Surfaces waiting for their shadow rays (shadows only), with their ray's index; the
+    /// lanes' ones in `pending_lanes`.
     pending: Vec<(u32, Surface)>,
+    pending_lanes: Vec<SurfaceLanes>,
     visibility: Vec<f64>,
     shadow_rays: Vec<Ray>,
     shadow_slots: Vec<u32>,
@@ -143,27 +148,49 @@ impl Tracer {
 
             self.next.clear();
             self.pending.clear();
+            self.lane_hits.clear();
+            self.pending_lanes.clear();
+            let lanes = scene.shading_kernel != ShadingKernel::Scalar;
             for j in 0..m {
                 let hit = self.hits[j];
                 if !hit.is_hit() {
                     continue;
                 }
                 let i = if first { j as u32 } else { self.active[j] };
-                let ray = &rays[i as usize];
                 let path = &mut self.paths[i as usize];
-                let s = surface(scene, ray, &hit);
-                let duplicate = hit.t == path.key.t && s.object == path.last_object;
+                let object = scene.object_of(hit.prim);
+                let duplicate = hit.t == path.key.t && object == path.last_object;
                 path.key = hit.key();
                 // A ray through a shared edge meets both triangles at the same t: count the
-                // surface once (hard-cases A2). Culled back faces are passed through.
-                if duplicate || (settings.back_faces == BackFaces::Cull && !s.front) {
+                // surface once (hard-cases A2).
+                if duplicate {
+                    self.next.push(i);
+                    continue;
+                }
+                if lanes && shade_lanes::eligible(scene, object) {
+                    self.lane_hits.push((i, hit));
+                    continue;
+                }
+                let s = surface(scene, &rays[i as usize], &hit);
+                // Culled back faces are passed through.
+                if settings.back_faces == BackFaces::Cull && !s.front {
                     self.next.push(i);
                 } else if scene.features.shadows {
                     self.pending.push((i, s));
                 } else {
                     // Without shadows a surface is shaded at once, never stored.
                     let c = shading::fragment(scene, &s, &|_| 1.0);
-                    composite(settings, path, &s, c, &mut self.next, i);
+                    composite(settings, path, s.object, c, &mut self.next, i);
+                }
+            }
+            let kernel = scene.shading_kernel;
+            for chunk in self.lane_hits.chunks(LANES) {
+                let sl = shade_lanes::refine(kernel, scene, rays, chunk);
+                if scene.features.shadows {
+                    self.pending_lanes.push(sl);
+                } else {
+                    let colors = shade_lanes::shade(kernel, scene, &sl, None);
+                    composite_lanes(settings, &mut self.paths, &mut self.next, &sl, &colors);
                 }
             }
             if scene.features.shadows {
@@ -175,12 +202,21 @@ impl Tracer {
                     composite(
                         settings,
                         &mut self.paths[*i as usize],
-                        s,
+                        s.object,
                         c,
                         &mut self.next,
                         *i,
                     );
                 }
+                let base = self.pending.len() * n_lights;
+                let pending_lanes = std::mem::take(&mut self.pending_lanes);
+                for (c, sl) in pending_lanes.iter().enumerate() {
+                    let start = base + c * LANES * n_lights;
+                    let vis = &self.visibility[start..start + LANES * n_lights];
+                    let colors = shade_lanes::shade(kernel, scene, sl, Some(vis));
+                    composite_lanes(settings, &mut self.paths, &mut self.next, sl, &colors);
+                }
+                self.pending_lanes = pending_lanes;
             }
             self.next.sort_unstable();
             std::mem::swap(&mut self.active, &mut self.next);
@@ -198,15 +234,31 @@ impl Tracer {
     fn shadow_visibility(&mut self, scene: &Scene, counters: &mut Counters) {
         let n_lights = scene.lights.len();
         self.visibility.clear();
-        self.visibility.resize(self.pending.len() * n_lights, 1.0);
         self.shadow_rays.clear();
         self.shadow_slots.clear();
+        // Rows: the scalar surfaces, then LANES rows per lane chunk (padding rows unused).
+        let rows = self.pending.len() + self.pending_lanes.len() * LANES;
+        self.visibility.resize(rows * n_lights, 1.0);
+        let cull = scene.settings.back_faces == BackFaces::Cull;
         // Light by light, so consecutive rays (one packet) head for the same light.
         for (l, light) in scene.lights.iter().enumerate() {
             for (k, (_, s)) in self.pending.iter().enumerate() {
-                if let Some(ray) = shadow_ray(s, light) {
+                if let Some(ray) = shadow_ray(s.p, s.ng, light) {
                     self.shadow_rays.push(ray);
                     self.shadow_slots.push((k * n_lights + l) as u32);
+                }
+            }
+            for (c, sl) in self.pending_lanes.iter().enumerate() {
+                for k in 0..sl.len {
+                    // A culled lane is passed through, never shaded.
+                    if cull && !sl.front.get(k) {
+                        continue;
+                    }
+                    if let Some(ray) = shadow_ray(sl.p.lane(k), sl.ng.lane(k), light) {
+                        let row = self.pending.len() + c * LANES + k;
+                        self.shadow_rays.push(ray);
+                        self.shadow_slots.push((row * n_lights + l) as u32);
+                    }
                 }
             }
         }
@@ -239,12 +291,30 @@ impl Tracer {
     }
 }
 
-/// Adds fragment colour `c` of surface `s` to `path` front to back ("over"), and queues ray
+/// [`composite`] for each lane of `sl` (a culled back face is passed through).
+fn composite_lanes(
+    settings: &Settings,
+    paths: &mut [Path],
+    next: &mut Vec<u32>,
+    sl: &SurfaceLanes,
+    colors: &[DVec4],
+) {
+    for (k, &c) in colors.iter().enumerate().take(sl.len) {
+        let i = sl.ray[k];
+        if settings.back_faces == BackFaces::Cull && !sl.front.get(k) {
+            next.push(i);
+        } else {
+            composite(settings, &mut paths[i as usize], sl.object[k], c, next, i);
+        }
+    }
+}
+
+/// Adds fragment colour `c` of a surface of `object` to `path` front to back ("over"), and queues ray
 /// `i` in `next` while light still passes and the depth limit allows.
 fn composite(
     settings: &Settings,
     path: &mut Path,
-    s: &Surface,
+    object: u32,
     mut c: DVec4,
     next: &mut Vec<u32>,
     i: u32,
@@ -256,20 +326,20 @@ fn composite(
     path.color += path.transmittance * alpha * c.truncate();
     path.transmittance *= 1.0 - alpha;
     path.depth += 1;
-    path.last_object = s.object;
+    path.last_object = object;
     if path.transmittance > 0.0 && path.depth < settings.max_depth {
         next.push(i);
     }
 }
 
-/// The ray from surface `s` toward `light`, starting just off the surface on the light's side;
+/// The ray from the surface at `p` with geometric normal `ng` toward `light`, starting just off the surface on the light's side;
 /// t in (0, 1] reaches a point light, t > 0 unbounded a directional one.
-pub fn shadow_ray(s: &Surface, light: &crate::light::Light) -> Option<Ray> {
-    let (l, dist, _) = lighting::light_geometry(light, s.p)?;
-    let side = if s.ng.dot(l) < 0.0 { -1.0 } else { 1.0 };
-    let origin = s.p + side * SHADOW_OFFSET * (1.0 + s.p.abs().max_element()) * s.ng;
+pub fn shadow_ray(p: DVec3, ng: DVec3, light: &crate::light::Light) -> Option<Ray> {
+    let (l, dist, _) = lighting::light_geometry(light, p)?;
+    let side = if ng.dot(l) < 0.0 { -1.0 } else { 1.0 };
+    let origin = p + side * SHADOW_OFFSET * (1.0 + p.abs().max_element()) * ng;
     Some(if dist.is_finite() {
-        let target = s.p + l * dist;
+        let target = p + l * dist;
         Ray {
             origin,
             dir: target - origin,
@@ -342,7 +412,7 @@ pub fn visibility(scene: &Scene, s: &Surface, l: usize) -> f64 {
     if !scene.features.shadows {
         return 1.0;
     }
-    match shadow_ray(s, &scene.lights[l]) {
+    match shadow_ray(s.p, s.ng, &scene.lights[l]) {
         Some(ray) if scene.features.translucency => transmittance(scene, &ray),
         Some(ray) if scene.geometry.occluded(&ray, HitKey::START) => 0.0,
         Some(_) => 1.0,

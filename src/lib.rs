@@ -20,6 +20,8 @@
 //!   -> surface record         surface.rs      f64 refinement, normals, uv
 //!   -> shading mode           shading.rs      flat / faceted / Gouraud / Phong, back faces
 //!   -> lighting model         lighting.rs     OpenGL 2.1 section 2.14.1, in f64
+//!   -> eight hits at once     shade_lanes.rs  surface + shading + lighting over f64 lanes
+//!                                             (wide.rs), bit-identical to the three above
 //!   -> compositing, shadows   integrator.rs   front-to-back through translucent surfaces
 //!   -> film                   film.rs         box filter, f64 sums in sample order
 //!   -> image files            output.rs       EXR float32 linear / PNG 8-bit sRGB
@@ -62,6 +64,7 @@ pub mod render;
 pub mod sampler;
 pub mod scene;
 pub mod scene_file;
+pub mod shade_lanes;
 pub mod shading;
 pub mod shapes;
 pub mod surface;
@@ -69,3 +72,4 @@ pub mod teapot;
 pub mod transform;
 pub mod triangle;
 pub mod validate;
+pub mod wide;

@@ -6,6 +6,7 @@ use refshade::error::{Error, Result};
 use refshade::output::{self, Encoding8};
 use refshade::render::{RenderOptions, render};
 use refshade::scene::Scene;
+use refshade::shade_lanes::ShadingKernel;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -111,6 +112,10 @@ struct RenderArgs {
     /// BVH build preset: very_fast, fast, medium or slow (the image does not depend on it).
     #[arg(long, default_value = BuildQuality::default().name())]
     bvh: String,
+    /// Shading of Phong and faceted mesh hits: auto, scalar (one hit at a time, the oracle),
+    /// portable, avx2 or avx512 (eight f64 lanes). The image does not depend on it.
+    #[arg(long, default_value = "auto")]
+    shading: String,
     /// Tile side in pixels. The image does not depend on it.
     #[arg(long, default_value_t = 16)]
     tile_size: u32,
@@ -153,6 +158,13 @@ fn run_render(a: RenderArgs) -> Result<()> {
     output::format_of(&out)?;
     let mut scene = Scene::load_with(&a.scene, bvh_quality(&a.bvh)?)?;
     apply_overrides(&mut scene, &a)?;
+    let kernel = ShadingKernel::from_name(&a.shading).ok_or_else(|| {
+        Error::usage(format!(
+            "--shading {}: not one of auto, scalar, portable, avx2, avx512",
+            a.shading
+        ))
+    })?;
+    scene.set_shading_kernel(kernel);
     for w in &scene.warnings {
         eprintln!("refshade: warning: {w}");
     }

@@ -22,6 +22,7 @@
 //! in [0, 1] (clamped at 0, at most a few ulps above 1), so earlier absolute errors do not grow.
 
 use crate::material::MAX_SHININESS;
+use std::ops::Mul;
 
 /// Largest exponent taken by repeated squaring: the largest shininess and spot exponent the
 /// scene accepts (both 1e4, material.rs and scene.rs); larger or non-integer ones use `powf`.
@@ -46,28 +47,35 @@ pub const MAX_SQUARING_REL_ERROR: f64 = {
 /// cosines); the error bound is [`squaring_rel_error_bound`].
 #[inline]
 pub fn pow(x: f64, s: f64) -> f64 {
-    if (0.0..=MAX_SQUARING_EXPONENT).contains(&s) && s == s.trunc() {
-        powi(x, s as u32)
-    } else {
-        x.powf(s)
+    match squaring_exponent(s) {
+        Some(n) => powi(x, 1.0, n),
+        None => x.powf(s),
     }
 }
 
-/// x^n by right-to-left binary exponentiation: the base is squared once per bit of n and
-/// multiplied into the result at each set bit (the first of those products is exact).
+/// The integer n of an exponent s taken by repeated squaring (an integer in
+/// [0, MAX_SQUARING_EXPONENT]), None for one that needs `powf`.
 #[inline]
-fn powi(x: f64, mut n: u32) -> f64 {
-    let mut result = 1.0;
+pub fn squaring_exponent(s: f64) -> Option<u32> {
+    ((0.0..=MAX_SQUARING_EXPONENT).contains(&s) && s == s.trunc()).then_some(s as u32)
+}
+
+/// x^n by right-to-left binary exponentiation: the base is squared once per bit of n and
+/// multiplied into the result at each set bit (the first of those products, by `one`, is
+/// exact). Generic so that f64 lanes (`shade_lanes.rs`) run the very same products.
+#[inline(always)]
+pub fn powi<T: Copy + Mul<Output = T>>(x: T, one: T, mut n: u32) -> T {
+    let mut result = one;
     let mut base = x;
     loop {
         if n & 1 == 1 {
-            result *= base;
+            result = result * base;
         }
         n >>= 1;
         if n == 0 {
             return result;
         }
-        base *= base;
+        base = base * base;
     }
 }
 

@@ -18,6 +18,7 @@ use crate::normals::NormalWeighting;
 use crate::object::{self, ShapeKind, WEIGHTING_NAMES};
 use crate::sampler::SamplerKind;
 use crate::scene_file::{self, LightFile, RenderFile, SceneFile};
+use crate::shade_lanes::ShadingKernel;
 use crate::shading::{BackFaces, ClampMode, ShadingMode};
 use crate::transform::Transform;
 use crate::validate::Ctx;
@@ -108,6 +109,9 @@ pub struct Scene {
     /// The object of every analytic primitive.
     pub analytic_object: Vec<u32>,
     pub features: Features,
+    /// Which code shades the hits it can ([`ShadingKernel::best`] unless chosen): results do
+    /// not depend on it.
+    pub shading_kernel: ShadingKernel,
     /// Things the user should know that do not stop the render.
     pub warnings: Vec<String>,
 }
@@ -151,6 +155,16 @@ impl Scene {
         } else {
             m
         }
+    }
+
+    /// Chooses the shading kernel; one the CPU lacks falls back to [`ShadingKernel::Portable`]
+    /// (the same lanes without wide registers), so a choice never changes a result.
+    pub fn set_shading_kernel(&mut self, kernel: ShadingKernel) {
+        self.shading_kernel = if kernel.available() {
+            kernel
+        } else {
+            ShadingKernel::Portable
+        };
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -292,6 +306,7 @@ fn resolve(file: SceneFile, path: &Path, quality: BuildQuality) -> Result<Scene>
         triangle_object,
         analytic_object,
         features,
+        shading_kernel: ShadingKernel::best(),
         warnings,
     })
 }

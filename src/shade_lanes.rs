@@ -1,0 +1,424 @@
+//! Sixteen hits shaded at once in f64 SIMD lanes: the surface record (`surface.rs`) and the
+//! lighting model (`lighting.rs`, `shading.rs`) of mesh hits with Phong or faceted shading,
+//! written once more over [`crate::wide`] lanes with the same operations in the same order, so
+//! every lane's colour has the scalar path's bits. The scalar path stays the definition and the
+//! oracle: `ShadingKernel::Scalar` renders with it, and tests/shade_lanes.rs compares the two
+//! bit for bit on every scene and kernel.
+//!
+//! Why: per sample the refinement and the lighting model take about ten divisions and five
+//! square roots in f64. A scalar `divsd` issues once every 4 cycles; `vdivpd` on 8 lanes once
+//! every 16, so the lanes halve that floor and make the multiplies and adds around it nearly free
+//! (a 64-spp headline render spent 38 % of its time in these two steps, one hit at a time).
+//!
+//! Flat and Gouraud shading (which light the corners) and analytic shapes stay scalar: the
+//! integrator sends only [`eligible`] hits here.
+
+use crate::light::{Attenuation, Light};
+use crate::lighting::SpecularModel;
+use crate::power;
+use crate::ray::{Hit, Ray};
+use crate::scene::{Body, Scene};
+use crate::shading::{BackFaces, ClampMode, ShadingMode};
+use crate::wide::{F, M, N, V3};
+use glam::{DVec3, DVec4};
+
+pub use crate::wide::N as LANES;
+
+/// Which code shades the eligible hits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShadingKernel {
+    /// One hit at a time (`surface.rs`, `shading.rs`): the oracle.
+    Scalar,
+    /// Sixteen lanes as plain arrays, baseline x86-64 (SSE2) code.
+    Portable,
+    /// The same lanes compiled for AVX2 (four ymm registers per 16 lanes).
+    Avx2,
+    /// The same lanes compiled for AVX-512 (two zmm registers per 16 lanes).
+    Avx512,
+}
+
+impl ShadingKernel {
+    /// Every kernel, in the order the tests compare them.
+    pub const ALL: [ShadingKernel; 4] = [
+        ShadingKernel::Scalar,
+        ShadingKernel::Portable,
+        ShadingKernel::Avx2,
+        ShadingKernel::Avx512,
+    ];
+
+    pub fn available(self) -> bool {
+        match self {
+            ShadingKernel::Scalar | ShadingKernel::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            ShadingKernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            ShadingKernel::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The widest kernel this CPU runs.
+    pub fn best() -> ShadingKernel {
+        [ShadingKernel::Avx512, ShadingKernel::Avx2]
+            .into_iter()
+            .find(|k| k.available())
+            .unwrap_or(ShadingKernel::Portable)
+    }
+
+    /// A kernel by its command-line name; "auto" is [`ShadingKernel::best`].
+    pub fn from_name(name: &str) -> Option<ShadingKernel> {
+        if name == "auto" {
+            return Some(ShadingKernel::best());
+        }
+        ShadingKernel::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadingKernel::Scalar => "scalar",
+            ShadingKernel::Portable => "portable",
+            ShadingKernel::Avx2 => "avx2",
+            ShadingKernel::Avx512 => "avx512",
+        }
+    }
+}
+
+/// Whether hits on `object` are shaded here: mesh objects with Phong or faceted shading.
+#[inline]
+pub fn eligible(scene: &Scene, object: u32) -> bool {
+    let obj = &scene.objects[object as usize];
+    matches!(obj.body, Body::Mesh { .. })
+        && matches!(obj.shading, ShadingMode::Phong | ShadingMode::Faceted)
+}
+
+/// The part of up to sixteen surface records that shading reads, one lane per hit (lanes past
+/// `len` repeat lane 0 and are never read).
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceLanes {
+    pub len: usize,
+    /// Each lane's ray (an index into the batch).
+    pub ray: [u32; N],
+    pub object: [u32; N],
+    pub p: V3,
+    pub ng: V3,
+    pub ns: V3,
+    pub front: M,
+}
+
+/// The surface records of `hits` (at most [`LANES`], each `(ray index, hit)` on an
+/// [`eligible`] object) along `rays`, as `surface::surface` builds them.
+pub fn refine(
+    kernel: ShadingKernel,
+    scene: &Scene,
+    rays: &[Ray],
+    hits: &[(u32, Hit)],
+) -> SurfaceLanes {
+    assert!(!hits.is_empty() && hits.len() <= N);
+    match kernel {
+        // SAFETY: the CPU has the entry point's features (`available`, checked when the kernel
+        // was chosen: `Scene::set_shading_kernel`).
+        #[cfg(target_arch = "x86_64")]
+        ShadingKernel::Avx512 => unsafe { x86::refine_avx512(scene, rays, hits) },
+        #[cfg(target_arch = "x86_64")]
+        ShadingKernel::Avx2 => unsafe { x86::refine_avx2(scene, rays, hits) },
+        _ => refine_lanes(scene, rays, hits),
+    }
+}
+
+/// The fragment colours (before output clamping) of the lanes of `s`, as `shading::fragment`
+/// computes them. `visibility` holds each lane's shadow factors, row-major by lane with one
+/// column per light (None: every factor 1).
+pub fn shade(
+    kernel: ShadingKernel,
+    scene: &Scene,
+    s: &SurfaceLanes,
+    visibility: Option<&[f64]>,
+) -> [DVec4; N] {
+    match kernel {
+        // SAFETY: as in `refine`.
+        #[cfg(target_arch = "x86_64")]
+        ShadingKernel::Avx512 => unsafe { x86::shade_avx512(scene, s, visibility) },
+        #[cfg(target_arch = "x86_64")]
+        ShadingKernel::Avx2 => unsafe { x86::shade_avx2(scene, s, visibility) },
+        _ => shade_lanes(scene, s, visibility),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::*;
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn refine_avx2(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLanes {
+        refine_lanes(scene, rays, hits)
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    pub(super) fn refine_avx512(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLanes {
+        refine_lanes(scene, rays, hits)
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn shade_avx2(scene: &Scene, s: &SurfaceLanes, vis: Option<&[f64]>) -> [DVec4; N] {
+        shade_lanes(scene, s, vis)
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    pub(super) fn shade_avx512(scene: &Scene, s: &SurfaceLanes, vis: Option<&[f64]>) -> [DVec4; N] {
+        shade_lanes(scene, s, vis)
+    }
+}
+
+/// `surface::triangle_surface` over lanes.
+#[inline(always)]
+fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLanes {
+    let zero = V3::splat(DVec3::ZERO);
+    let (mut p0, mut p1, mut p2) = (zero, zero, zero);
+    let (mut n0, mut n1, mut n2) = (zero, zero, zero);
+    let (mut o, mut d) = (zero, zero);
+    let (mut t32, mut u32_, mut v32) = (F::splat(0.0), F::splat(0.0), F::splat(0.0));
+    let mut has_normals = M::splat(false);
+    let mut ray = [0; N];
+    let mut object = [0; N];
+    // Gather each lane's triangle and ray; padding lanes repeat lane 0.
+    for k in 0..N {
+        let (i, hit) = hits[k.min(hits.len() - 1)];
+        let obj = scene.object_of(hit.prim);
+        let Body::Mesh { mesh, first_prim } = &scene.objects[obj as usize].body else {
+            unreachable!("shade_lanes::refine takes mesh hits only (eligible)");
+        };
+        let f = (hit.prim - first_prim) as usize;
+        let c = mesh.corners(f);
+        p0.set(k, c[0].as_dvec3());
+        p1.set(k, c[1].as_dvec3());
+        p2.set(k, c[2].as_dvec3());
+        if mesh.has_normals() {
+            let [a, b, c] = mesh.normal_indices[f];
+            n0.set(k, mesh.normals[a as usize].as_dvec3());
+            n1.set(k, mesh.normals[b as usize].as_dvec3());
+            n2.set(k, mesh.normals[c as usize].as_dvec3());
+            has_normals.set(k, true);
+        }
+        let r = &rays[i as usize];
+        o.set(k, r.origin);
+        d.set(k, r.dir);
+        (t32.0[k], u32_.0[k], v32.0[k]) = (hit.t, hit.u as f64, hit.v as f64);
+        ray[k] = i;
+        object[k] = obj;
+    }
+    let one = F::splat(1.0);
+    let zero_f = F::splat(0.0);
+
+    // The plane of the f32 triangle, intersected again in f64.
+    let e1 = p1 - p0;
+    let e2 = p2 - p0;
+    let nc = e1.cross(e2);
+    let nc2 = nc.dot(nc);
+    let denom = d.dot(nc);
+    let solved = denom.ne(zero_f).and(nc2.gt(zero_f));
+    let t_plane = (p0 - o).dot(nc) / denom;
+    let q = (o + t_plane * d) - p0;
+    let w1 = q.cross(e2).dot(nc) / nc2;
+    let w2 = e1.cross(q).dot(nc) / nc2;
+    // Parallel in f64 although the f32 test hit it: the f32 weights.
+    let w1 = F::select(solved, w1, u32_);
+    let w2 = F::select(solved, w2, v32);
+    let bary = clamp_bary(V3::new((one - w1) - w2, w1, w2));
+
+    let pos = (bary.x * p0 + bary.y * p1) + bary.z * p2;
+    let (ng, ng_ok) = nc.try_normalize();
+    let ng = V3::select(ng_ok, ng, V3::splat(DVec3::Z));
+    let n0 = V3::select(has_normals, n0, ng);
+    let n1 = V3::select(has_normals, n1, ng);
+    let n2 = V3::select(has_normals, n2, ng);
+    let (ns, ns_ok) = ((bary.x * n0 + bary.y * n1) + bary.z * n2).try_normalize();
+    let ns = V3::select(ns_ok, ns, ng);
+    SurfaceLanes {
+        len: hits.len(),
+        ray,
+        object,
+        p: pos,
+        ng,
+        ns,
+        front: d.dot(ng).lt(zero_f),
+    }
+}
+
+/// `surface::clamp_bary` over lanes: the rare lanes outside the triangle are clamped and
+/// renormalised (computed only when some lane needs it).
+#[inline(always)]
+fn clamp_bary(b: V3) -> V3 {
+    let min = b.x.lt_or(b.y).lt_or(b.z);
+    let inside = min.cmp(F::splat(0.0), |m, z| m >= z);
+    if !inside.inv().any() {
+        return b;
+    }
+    let c = V3::new(
+        b.x.gt_or(F::splat(0.0)),
+        b.y.gt_or(F::splat(0.0)),
+        b.z.gt_or(F::splat(0.0)),
+    );
+    let s = (c.x + c.y) + c.z;
+    let renorm = V3::new(c.x / s, c.y / s, c.z / s);
+    let ok = s.gt(F::splat(0.0));
+    let clamped = V3::select(ok, renorm, V3::splat(DVec3::X));
+    V3::select(inside, b, clamped)
+}
+
+/// Lanes of the x^s of `power::pow`: the same products by repeated squaring when every lane
+/// has the same integer exponent, else lane by lane.
+#[inline(always)]
+fn pow(x: F, s: F) -> F {
+    let s0 = s.0[0];
+    match power::squaring_exponent(s0) {
+        Some(n) if s.0.iter().all(|e| e.to_bits() == s0.to_bits()) => {
+            power::powi(x, F::splat(1.0), n)
+        }
+        _ => {
+            let mut r = x;
+            for (r, &e) in r.0.iter_mut().zip(&s.0) {
+                *r = power::pow(*r, e);
+            }
+            r
+        }
+    }
+}
+
+/// `Attenuation::factor` over lanes.
+#[inline(always)]
+fn attenuation(a: &Attenuation, d: F) -> F {
+    if *a == Attenuation::NONE {
+        return F::splat(1.0);
+    }
+    let (ka, kb, kc) = (F::splat(a.a), F::splat(a.b), F::splat(a.c));
+    F::splat(1.0) / ((ka + kb * d) + (kc * d) * d)
+}
+
+/// `lighting::light_geometry` over lanes: direction to the light, att * spot, and the lanes
+/// where the direction exists (the light is not at the point).
+#[inline(always)]
+fn light_geometry(light: &Light, p: V3) -> (V3, F, M) {
+    match light {
+        Light::Directional { to_light, .. } => {
+            (V3::splat(*to_light), F::splat(1.0), M::splat(true))
+        }
+        Light::Point {
+            position,
+            attenuation: a,
+            ..
+        } => {
+            let (l, d, ok) = toward(*position, p);
+            (l, attenuation(a, d), ok)
+        }
+        Light::Spot {
+            position,
+            attenuation: a,
+            cone,
+            ..
+        } => {
+            let (l, d, ok) = toward(*position, p);
+            let cos_phi = (-l).dot(V3::splat(cone.direction));
+            let inside = cos_phi.lt(F::splat(cone.cos_cutoff)).inv();
+            let falloff = pow(cos_phi.max0(), F::splat(cone.exponent));
+            let spot = F::select(inside, falloff, F::splat(0.0));
+            (l, attenuation(a, d) * spot, ok)
+        }
+    }
+}
+
+/// The unit vector from `p` to `position`, the distance, and the lanes where it exists.
+#[inline(always)]
+fn toward(position: DVec3, p: V3) -> (V3, F, M) {
+    let to = V3::splat(position) - p;
+    let d = to.length();
+    (
+        V3::new(to.x / d, to.y / d, to.z / d),
+        d,
+        d.gt(F::splat(0.0)),
+    )
+}
+
+/// `shading::fragment` for Phong and faceted shading (with `lighting::shade` inlined) over
+/// lanes.
+#[inline(always)]
+fn shade_lanes(scene: &Scene, s: &SurfaceLanes, visibility: Option<&[f64]>) -> [DVec4; N] {
+    let settings = &scene.settings;
+    let zero = V3::splat(DVec3::ZERO);
+    let (mut em, mut ka, mut kd, mut ks) = (zero, zero, zero, zero);
+    let (mut shininess, mut alpha) = (F::splat(0.0), F::splat(0.0));
+    let mut faceted = M::splat(false);
+    for k in 0..N {
+        let obj = &scene.objects[s.object[k] as usize];
+        let m = &scene.materials[scene.material_for(obj, s.front.get(k))];
+        em.set(k, m.emission.truncate());
+        ka.set(k, m.ambient.truncate());
+        kd.set(k, m.diffuse.truncate());
+        ks.set(k, m.specular.truncate());
+        shininess.0[k] = m.shininess;
+        alpha.0[k] = m.alpha();
+        faceted.set(k, obj.shading == ShadingMode::Faceted);
+    }
+    let zero_f = F::splat(0.0);
+    let n = V3::select(faceted, s.ng, s.ns);
+    let (v, v_ok) = (V3::splat(scene.camera.eye) - s.p).try_normalize();
+    let v = V3::select(v_ok, v, n);
+    let flip = s
+        .front
+        .inv()
+        .and(M::splat(settings.back_faces == BackFaces::TwoSided));
+    let n = V3::select(flip, -n, n);
+
+    let mut c = em + V3::splat(settings.global_ambient.truncate()) * ka;
+    let n_lights = scene.lights.len();
+    for (li, light) in scene.lights.iter().enumerate() {
+        let (l, scale, ok) = light_geometry(light, s.p);
+        let colors = light.colors();
+        let (la, ld, ls) = (
+            V3::splat(colors.ambient.truncate()),
+            V3::splat(colors.diffuse.truncate()),
+            V3::splat(colors.specular.truncate()),
+        );
+        let n_dot_l = n.dot(l);
+        c = c + V3::select(ok, (scale * ka) * la, zero);
+        let lit = ok.and(n_dot_l.gt(zero_f));
+        if !lit.any() {
+            continue;
+        }
+        let diffuse = ((scale * n_dot_l) * kd) * ld;
+        let cos = match settings.specular {
+            SpecularModel::Blinn => {
+                let (h, h_ok) = (l + v).try_normalize();
+                F::select(h_ok, n.dot(h), zero_f)
+            }
+            SpecularModel::Phong => ((F::splat(2.0) * n_dot_l) * n - l).dot(v),
+        };
+        let specular = ((scale * pow(cos.max0(), shininess)) * ks) * ls;
+        let adds = lit.and(diffuse.ne(zero).or(specular.ne(zero)));
+        let add = match visibility {
+            None => diffuse + specular,
+            Some(vis) => {
+                let mut f = [1.0; N];
+                for (k, f) in f.iter_mut().enumerate().take(s.len) {
+                    *f = vis[k * n_lights + li];
+                }
+                F(f) * (diffuse + specular)
+            }
+        };
+        c = V3::select(adds, c + add, c);
+    }
+    let mut out = [DVec4::ZERO; N];
+    for (k, o) in out.iter_mut().enumerate() {
+        let rgba = c.lane(k).extend(alpha.0[k]);
+        *o = if settings.clamp == ClampMode::Lit {
+            crate::shading::clamp01(rgba)
+        } else {
+            rgba
+        };
+    }
+    out
+}
