@@ -156,6 +156,12 @@ impl Camera {
         self.width as f64 / self.height as f64
     }
 
+    /// Half the image plane's height (see the field), for `raygen.rs`, which repeats
+    /// [`Camera::ray`]'s arithmetic in SIMD lanes.
+    pub fn half_height(&self) -> f64 {
+        self.half_height
+    }
+
     /// The camera ray through continuous raster position (x, y) (see the module doc).
     pub fn ray(&self, x: f64, y: f64) -> Ray {
         // Normalised device coordinates in [-1, 1], +y up.

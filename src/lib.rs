@@ -15,7 +15,8 @@
 //!   -> accelerator            geometry.rs     bvh.rs (obvhs nodes, own robust traversal),
 //!                                             packet.rs (8/16-ray SIMD packets),
 //!                                             triangle.rs (watertight test), analytic.rs
-//!   -> camera rays            camera.rs, sampler.rs     one batch per tile and sample index
+//!   -> camera rays            camera.rs, sampler.rs     one batch per tile and sample group,
+//!                             raygen.rs                 generated in SIMD lanes
 //!   -> hit                    ray.rs          (t, primitive) in a total order
 //!   -> surface record         surface.rs      f64 refinement, normals, uv
 //!   -> shading mode           shading.rs      flat / faceted / Gouraud / Phong, back faces
@@ -58,6 +59,7 @@ pub mod output;
 pub mod packet;
 pub mod power;
 pub mod ray;
+pub mod raygen;
 pub mod render;
 pub mod sampler;
 pub mod scene;

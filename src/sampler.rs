@@ -74,6 +74,10 @@ pub fn grid_side(spp: u32) -> Option<u32> {
 }
 
 /// Two uniform numbers in [0, 1) for (pixel, sample, seed): a stateless hash, never 1.0.
+///
+/// These three are `#[inline(always)]` so that `raygen.rs` can call them per SIMD lane: inlined
+/// into its lane loops they vectorise, and every lane computes exactly this function.
+#[inline(always)]
 pub fn uniform2(px: u32, py: u32, index: u32, seed: u64) -> (f64, f64) {
     let h =
         hash64(seed ^ (px as u64) << 32 ^ (py as u64) << 12 ^ index as u64 ^ 0x9E37_79B9_7F4A_7C15);
@@ -83,11 +87,13 @@ pub fn uniform2(px: u32, py: u32, index: u32, seed: u64) -> (f64, f64) {
 
 /// A 32-bit integer to [0, 1): the top 24 bits times 2^-24, so 1.0 is never produced
 /// (hard-cases E1) and the value is exact in f32 and f64.
+#[inline(always)]
 fn to_unit(x: u64) -> f64 {
     ((x as u32) >> 8) as f64 * (1.0 / (1u64 << 24) as f64)
 }
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014): a bijective 64-bit mix.
+#[inline(always)]
 pub fn hash64(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

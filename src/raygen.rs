@@ -1,0 +1,318 @@
+//! Camera rays for a batch, in SIMD lanes.
+//!
+//! [`SamplerKind::offset`] and [`Camera::ray`] define every camera ray and stay the oracle.
+//! Called once per ray they cost about 15 % of the headline 64-spp render: each ray waits on
+//! two SplitMix64 hashes and two to four f64 divisions. Here the same computation runs over a
+//! whole batch in one vectorised loop (8 rays per zmm register, 4 per ymm).
+//!
+//! **The same rays, bit for bit.** Each lane performs the scalar code's IEEE operations in the
+//! scalar code's order: [`uniform2`] itself per lane (integer operations, exact at any lane
+//! width), then the arithmetic of [`Camera::ray`] written out with glam's association. Its
+//! `DVec3` operators are per component, so `sx * u + sy * v - w` is
+//! `((sx * u.x) + (sy * v.x)) - w.x` for x. Divisions stay true divisions, there is no FMA
+//! (Rust never contracts `a * b + c`) and no reciprocal approximation. Constants the scalar
+//! code recomputes per ray (`width as f64`, `Camera::aspect`, the grid side `n as f64`) are
+//! computed once, by the same expressions; the pixel-independent part of the center and grid
+//! samplers is the oracle's own value, taken once per sample.
+//!
+//! **Kernels.** One generic body of per-lane loops over plain arrays, compiled for AVX-512 (F,
+//! VL, DQ: zmm registers, `vpmullq` for the hash's 64-bit products), AVX2 (ymm; LLVM builds the
+//! 64-bit product from `vpmuludq`) or the build's baseline (SSE2 on x86-64) through
+//! `#[target_feature]` entry points, chosen at run time as the packet kernels are
+//! (`packet.rs`). Every function the entry points call is `#[inline(always)]`, so it is
+//! compiled with their features. The lane loop has a run-time trip count on purpose: LLVM
+//! fully unrolls a fixed 8-lane loop first, and the center and grid loops then stayed scalar
+//! (`objdump`: `vdivsd`), while the loop vectoriser takes the run-time loop in every variant.
+
+use crate::camera::{Camera, Projection};
+use crate::ray::Ray;
+use crate::sampler::{SamplerKind, grid_side, uniform2};
+use glam::DVec3;
+
+/// Most rays of one vectorised loop: `render.rs`'s batch, inputs and rays in L1.
+const RUN: usize = 256;
+
+/// Most samples of one pixel in one call of [`RayGen::generate`] (`render.rs`'s sample
+/// groups).
+pub const MAX_GROUP: u32 = 16;
+
+/// Which compiled generator runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// The build's baseline (SSE2 on x86-64).
+    Portable,
+    /// Compiled for AVX2.
+    Avx2,
+    /// Compiled for AVX-512 (F, VL, DQ).
+    Avx512,
+}
+
+impl Kernel {
+    pub const ALL: [Kernel; 3] = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512];
+
+    /// Whether this CPU can run the kernel.
+    pub fn available(self) -> bool {
+        match self {
+            Kernel::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The widest kernel this CPU runs.
+    pub fn best() -> Kernel {
+        [Kernel::Avx512, Kernel::Avx2]
+            .into_iter()
+            .find(|k| k.available())
+            .unwrap_or(Kernel::Portable)
+    }
+}
+
+/// The camera and sampler constants of a render, ready for the lanes.
+#[derive(Clone, Debug)]
+pub struct RayGen {
+    kernel: Kernel,
+    sampler: SamplerKind,
+    spp: u32,
+    seed: u64,
+    projection: Projection,
+    eye: [f64; 3],
+    u: [f64; 3],
+    v: [f64; 3],
+    w: [f64; 3],
+    /// `width as f64`, `height as f64`, [`Camera::aspect`], as `Camera::ray` computes them.
+    width: f64,
+    height: f64,
+    aspect: f64,
+    half_height: f64,
+    /// The grid side `n as f64` of the grid and jittered samplers (1 for the others, unused).
+    n: f64,
+}
+
+/// The pixel-independent lanes of one sample group (samples `s0..s0 + g` of each pixel), laid
+/// out for [`RUN`] rays: lane `p * g + j` holds sample `s0 + j` and what it contributes
+/// whatever the pixel, the offset itself (center, grid) or the stratum's corner `(k, l)`
+/// (jittered). Built once per group and shared by all its batches.
+pub struct Group {
+    g: usize,
+    index: [u32; RUN],
+    a: [f64; RUN],
+    b: [f64; RUN],
+}
+
+impl RayGen {
+    /// The generator for `camera` and sampler `(sampler, spp, seed)`, running `kernel`, which
+    /// must be [`available`](Kernel::available) (else this panics).
+    pub fn new(
+        camera: &Camera,
+        sampler: SamplerKind,
+        spp: u32,
+        seed: u64,
+        kernel: Kernel,
+    ) -> RayGen {
+        assert!(kernel.available(), "{kernel:?} does not run on this CPU");
+        RayGen {
+            kernel,
+            sampler,
+            spp,
+            seed,
+            projection: camera.projection,
+            eye: camera.eye.to_array(),
+            u: camera.u.to_array(),
+            v: camera.v.to_array(),
+            w: camera.w.to_array(),
+            width: camera.width as f64,
+            height: camera.height as f64,
+            aspect: camera.aspect(),
+            half_height: camera.half_height(),
+            n: grid_side(spp).unwrap_or(1) as f64,
+        }
+    }
+
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// The lanes of samples `s0..s0 + g` of a pixel, for [`RayGen::generate`]; needs
+    /// `1 <= g <= MAX_GROUP`.
+    pub fn group(&self, s0: u32, g: u32) -> Group {
+        assert!((1..=MAX_GROUP).contains(&g), "group of {g} samples");
+        let g = g as usize;
+        let mut group = Group {
+            g,
+            index: [0; RUN],
+            a: [0.0; RUN],
+            b: [0.0; RUN],
+        };
+        for j in 0..g {
+            let index = s0 + j as u32;
+            let (a, b) = match self.sampler {
+                // Pixel-independent: the oracle's value for any pixel.
+                SamplerKind::Center | SamplerKind::Grid => {
+                    self.sampler.offset(0, 0, index, self.spp, self.seed)
+                }
+                SamplerKind::Jittered => {
+                    let n = self.n as u32;
+                    ((index % n) as f64, (index / n) as f64)
+                }
+                SamplerKind::Random => (0.0, 0.0),
+            };
+            for lane in (j..RUN / g * g).step_by(g) {
+                (group.index[lane], group.a[lane], group.b[lane]) = (index, a, b);
+            }
+        }
+        group
+    }
+
+    /// The rays of `group`'s samples of each pixel of `pixels` (absolute raster coordinates),
+    /// pixel after pixel and each pixel's in sample order, into `out` (of length
+    /// `pixels.len() * g`): ray `p * g + j` is `camera.ray(x + ox, y + oy)` with
+    /// `(ox, oy) = sampler.offset(x, y, s0 + j, spp, seed)` and `(x, y) = pixels[p]`.
+    pub fn generate(&self, group: &Group, pixels: &[(u32, u32)], out: &mut [Ray]) {
+        assert_eq!(out.len(), pixels.len() * group.g);
+        match self.kernel {
+            Kernel::Portable => self.generate_inline(group, pixels, out),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `new` checked `kernel.available()`: the CPU has these features.
+            Kernel::Avx2 => unsafe { x86::generate_avx2(self, group, pixels, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Kernel::Avx512 => unsafe { x86::generate_avx512(self, group, pixels, out) },
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => self.generate_inline(group, pixels, out),
+        }
+    }
+
+    /// [`RayGen::generate`]'s body, compiled into each entry point.
+    #[inline(always)]
+    fn generate_inline(&self, group: &Group, pixels: &[(u32, u32)], out: &mut [Ray]) {
+        let ortho = self.projection == Projection::Orthographic;
+        // One loop per sampler family and projection, so no lane loop carries a branch.
+        match (self.sampler, ortho) {
+            (SamplerKind::Center | SamplerKind::Grid, false) => {
+                self.runs::<false, false, false>(group, pixels, out)
+            }
+            (SamplerKind::Center | SamplerKind::Grid, true) => {
+                self.runs::<false, false, true>(group, pixels, out)
+            }
+            (SamplerKind::Random, false) => self.runs::<true, false, false>(group, pixels, out),
+            (SamplerKind::Random, true) => self.runs::<true, false, true>(group, pixels, out),
+            (SamplerKind::Jittered, false) => self.runs::<true, true, false>(group, pixels, out),
+            (SamplerKind::Jittered, true) => self.runs::<true, true, true>(group, pixels, out),
+        }
+    }
+
+    /// The rays of `pixels` in runs of at most [`RUN`] rays: each lane's pixel written out,
+    /// then [`RayGen::run`] over all lanes.
+    ///
+    /// `HASH`: the offset comes from [`uniform2`]; `STRATA`: it is placed in stratum
+    /// `(k, l)` (jittered); neither: the group's offset (center, grid).
+    #[inline(always)]
+    fn runs<const HASH: bool, const STRATA: bool, const ORTHO: bool>(
+        &self,
+        group: &Group,
+        pixels: &[(u32, u32)],
+        out: &mut [Ray],
+    ) {
+        let g = group.g;
+        let (mut px, mut py) = ([0; RUN], [0; RUN]);
+        for (pixels, rays) in pixels.chunks(RUN / g).zip(out.chunks_mut(RUN / g * g)) {
+            for ((&(x, y), px), py) in pixels.iter().zip(px.chunks_mut(g)).zip(py.chunks_mut(g)) {
+                px.fill(x);
+                py.fill(y);
+            }
+            self.run::<HASH, STRATA, ORTHO>(group, &px, &py, rays);
+        }
+    }
+
+    /// The rays of the first `rays.len()` lanes, each as `SamplerKind::offset` and then
+    /// `Camera::ray` compute it (see the module doc), in one loop with a run-time trip count.
+    #[inline(always)]
+    fn run<const HASH: bool, const STRATA: bool, const ORTHO: bool>(
+        &self,
+        group: &Group,
+        px: &[u32; RUN],
+        py: &[u32; RUN],
+        rays: &mut [Ray],
+    ) {
+        let n = rays.len();
+        let lanes = px[..n]
+            .iter()
+            .zip(&py[..n])
+            .zip(&group.index[..n])
+            .zip(group.a[..n].iter().zip(&group.b[..n]));
+        for (r, (((&px, &py), &index), (&a, &b))) in rays.iter_mut().zip(lanes) {
+            // SamplerKind::offset.
+            let (ox, oy) = if !HASH {
+                (a, b)
+            } else {
+                let (ua, ub) = uniform2(px, py, index, self.seed);
+                if STRATA {
+                    ((a + ua) / self.n, (b + ub) / self.n)
+                } else {
+                    (ua, ub)
+                }
+            };
+            let x = px as f64 + ox;
+            let y = py as f64 + oy;
+            // Camera::ray.
+            let ndc_x = 2.0 * x / self.width - 1.0;
+            let ndc_y = 1.0 - 2.0 * y / self.height;
+            let sx = ndc_x * self.half_height * self.aspect;
+            let sy = ndc_y * self.half_height;
+            let [e, u, v, w] = [self.eye, self.u, self.v, self.w];
+            *r = if ORTHO {
+                Ray::new(
+                    DVec3::new(
+                        e[0] + sx * u[0] + sy * v[0],
+                        e[1] + sx * u[1] + sy * v[1],
+                        e[2] + sx * u[2] + sy * v[2],
+                    ),
+                    DVec3::new(-w[0], -w[1], -w[2]),
+                )
+            } else {
+                Ray::new(
+                    DVec3::new(e[0], e[1], e[2]),
+                    DVec3::new(
+                        sx * u[0] + sy * v[0] - w[0],
+                        sx * u[1] + sy * v[1] - w[1],
+                        sx * u[2] + sy * v[2] - w[2],
+                    ),
+                )
+            };
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::*;
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn generate_avx2(
+        raygen: &RayGen,
+        group: &Group,
+        pixels: &[(u32, u32)],
+        out: &mut [Ray],
+    ) {
+        raygen.generate_inline(group, pixels, out)
+    }
+
+    #[target_feature(enable = "avx512f,avx512vl,avx512dq")]
+    pub(super) fn generate_avx512(
+        raygen: &RayGen,
+        group: &Group,
+        pixels: &[(u32, u32)],
+        out: &mut [Ray],
+    ) {
+        raygen.generate_inline(group, pixels, out)
+    }
+}
