@@ -9,10 +9,11 @@ use crate::error::{Error, Result};
 use crate::film::{Channel, Image, LayerData, PixelSum};
 use crate::integrator::{Counters, Tracer};
 use crate::ray::{HitKey, Ray};
+use crate::raygen::{Kernel, RayGen};
 use crate::scene::{Layer, Scene};
 use crate::shading::BackFaces;
 use crate::surface::surface;
-use glam::DVec4;
+use glam::{DVec3, DVec4};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::io::IsTerminal;
@@ -183,6 +184,7 @@ fn block_order(t: &Tile) -> Vec<(u32, u32)> {
 /// Samples of one pixel that travel together in a batch: 16, one AVX-512 packet, so a packet's
 /// rays span one pixel instead of 4 x 4 pixels (its footprint is 16 times smaller).
 const SAMPLE_GROUP: u32 = 16;
+const _: () = assert!(SAMPLE_GROUP <= crate::raygen::MAX_GROUP);
 
 /// Rays per batch: the tracer's buffers stay in L1/L2.
 const BATCH_RAYS: usize = 256;
@@ -196,24 +198,26 @@ fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
     // Sums in ray order; each pixel's samples are still added in sample-index order: groups of
     // sample indices in ascending order, and within a batch a pixel's samples in order.
     let mut sums = vec![PixelSum::default(); n];
-    let mut rays = Vec::with_capacity(BATCH_RAYS.max(SAMPLE_GROUP as usize));
-    let mut out = vec![DVec4::ZERO; BATCH_RAYS.max(SAMPLE_GROUP as usize)];
+    let cap = BATCH_RAYS.max(SAMPLE_GROUP as usize);
+    let mut rays = vec![Ray::new(DVec3::ZERO, DVec3::ZERO); cap];
+    let mut xy = Vec::with_capacity(cap);
+    let mut out = vec![DVec4::ZERO; cap];
+    // Ray i is Camera::ray at SamplerKind::offset's position, made a batch at a time in SIMD
+    // lanes, bit for bit the same (raygen.rs).
+    let raygen = RayGen::new(&scene.camera, s.sampler, s.spp, s.seed, Kernel::best());
     let mut counters = Counters::default();
     let mut tracer = Tracer::default();
     for s0 in (0..s.spp).step_by(SAMPLE_GROUP as usize) {
         let g = SAMPLE_GROUP.min(s.spp - s0) as usize;
         let chunk = (BATCH_RAYS / g).max(1);
+        let group = raygen.group(s0, g as u32);
         for (c, pixels) in order.chunks(chunk).enumerate() {
-            rays.clear();
-            for &(dx, dy) in pixels {
-                let (x, y) = (t.x0 + dx, t.y0 + dy);
-                for index in s0..s0 + g as u32 {
-                    let (ox, oy) = s.sampler.offset(x, y, index, s.spp, s.seed);
-                    rays.push(scene.camera.ray(x as f64 + ox, y as f64 + oy));
-                }
-            }
+            xy.clear();
+            xy.extend(pixels.iter().map(|&(dx, dy)| (t.x0 + dx, t.y0 + dy)));
+            let rays = &mut rays[..pixels.len() * g];
+            raygen.generate(&group, &xy, rays);
             let out = &mut out[..rays.len()];
-            tracer.trace_batch(scene, &rays, out, &mut counters);
+            tracer.trace_batch(scene, rays, out, &mut counters);
             let sums = &mut sums[c * chunk..c * chunk + pixels.len()];
             for (sum, cs) in sums.iter_mut().zip(out.chunks(g)) {
                 for &v in cs {
