@@ -29,7 +29,11 @@
 //!   triangles are tested against all alive lanes; the division for `t` is done only when a
 //!   lane is inside a triangle (notes/coherent-traversal.md §4.1), `u` and `v` only for a hit
 //!   that is taken.
+//! - **Groups** (`frustum.rs`): up to 16 consecutive coherent packets of one octant walk the
+//!   inner nodes together under one conservative interval test and meet the leaves with their
+//!   own slab tests: a 4 x 4 pixel block of 16-sample pixels fetches each inner node once.
 
+mod frustum;
 mod lanes;
 
 use glam::{Vec3, Vec3A};
@@ -701,6 +705,9 @@ thread_local! {
     /// Tests trace every packet as a packet, however incoherent, to exercise the kernels on
     /// lanes with mixed axis permutations and signs.
     static FORCE_PACKETS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    /// Packets traced under a shared interval test (frustum.rs), for the tests to see that
+    /// they exercised it.
+    static GROUPED: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
 /// The driver: packets of `V::N` consecutive rays; incoherent ones are left to the caller
@@ -722,30 +729,56 @@ fn run<V: Lanes, const ANY_HIT: bool>(
         node: vec![0; bvh.stats().depth + 1],
         t_near: vec![V::splat(MISSED); bvh.stats().depth + 1],
     };
-    for (c, ((r, a), h)) in rays
-        .chunks(V::N)
-        .zip(after.chunks(V::N))
-        .zip(hits.chunks_mut(V::N))
+    let mut group_stack = Vec::new();
+    let mut packets: Vec<Packet<V>> = Vec::with_capacity(frustum::GROUP);
+    let group = V::N * frustum::GROUP;
+    for (g, ((rg, ag), hg)) in rays
+        .chunks(group)
+        .zip(after.chunks(group))
+        .zip(hits.chunks_mut(group))
         .enumerate()
     {
-        let mut p = Packet::<V>::new(r, a, h);
-        if !p.coherent() {
-            deferred.push(c as u32);
-            continue;
+        packets.clear();
+        let mut queries = Vec::with_capacity(frustum::GROUP);
+        for (c, ((r, a), h)) in rg
+            .chunks(V::N)
+            .zip(ag.chunks(V::N))
+            .zip(hg.chunks_mut(V::N))
+            .enumerate()
+        {
+            let p = Packet::<V>::new(r, a, h);
+            if !p.coherent() {
+                deferred.push((g * frustum::GROUP + c) as u32);
+                continue;
+            }
+            packets.push(p);
+            queries.push(Query {
+                rays: r,
+                after: a,
+                best: h,
+            });
         }
-        let mut q = Query {
-            rays: r,
-            after: a,
-            best: h,
-        };
-        if p.octant.is_some() {
-            traverse::<V, ANY_HIT, true>(bvh, &mut p, &mut q, &mut stack);
+        let shared = if packets.len() >= 2 {
+            frustum::Frustum::of(&packets)
         } else {
-            traverse::<V, ANY_HIT, false>(bvh, &mut p, &mut q, &mut stack);
+            None
+        };
+        if let Some(f) = shared {
+            frustum::traverse::<V, ANY_HIT>(bvh, &f, &mut packets, &mut queries, &mut group_stack);
+        } else {
+            for (p, q) in packets.iter_mut().zip(queries.iter_mut()) {
+                if p.octant.is_some() {
+                    traverse::<V, ANY_HIT, true>(bvh, p, q, &mut stack);
+                } else {
+                    traverse::<V, ANY_HIT, false>(bvh, p, q, &mut stack);
+                }
+            }
         }
-        for h in q.best.iter_mut() {
-            if h.prim == NO_PRIM {
-                *h = Hit::MISS;
+        for q in &mut queries {
+            for h in q.best.iter_mut() {
+                if h.prim == NO_PRIM {
+                    *h = Hit::MISS;
+                }
             }
         }
     }
@@ -1088,6 +1121,43 @@ mod tests {
         let rays = hard_rays(&tris);
         let compared = check_all_paths(&tris, &rays);
         assert!(compared > 50_000, "{compared}");
+    }
+
+    /// Camera-like batches as render.rs makes them (16 rays per pixel, 16 pixels per batch)
+    /// aimed at vertices and edge midpoints, where a shared edge ties and a too tight interval
+    /// would lose a hit; also from an origin inside the sphere and with bounded rays.
+    #[test]
+    fn grouped_packets_give_the_scalar_hits() {
+        let tris = sphere_triangles(24);
+        let mut rays = Vec::new();
+        let mut r = rng(29);
+        for (o, t_max) in [
+            (DVec3::new(0.0, 0.0, 4.0), f64::INFINITY),
+            (DVec3::new(0.1, -0.2, 0.05), f64::INFINITY),
+            (DVec3::new(-2.0, 1.5, 3.0), 4.2),
+        ] {
+            for t in &tris {
+                for k in 0..3 {
+                    let (a, b) = (t[k].as_dvec3(), t[(k + 1) % 3].as_dvec3());
+                    for target in [a, 0.5 * (a + b)] {
+                        // 16 samples within about a pixel of the target; the first exact.
+                        for s in 0..16 {
+                            let j = if s == 0 { 0.0 } else { 1e-3 };
+                            let jitter = DVec3::new(r() - 0.5, r() - 0.5, r() - 0.5) * j;
+                            let mut ray = Ray::new(o, target + jitter - o);
+                            ray.t_max = t_max;
+                            rays.push(ray);
+                        }
+                    }
+                }
+            }
+        }
+        GROUPED.with(|g| g.set(0));
+        let compared = check_paths(&tris, &rays);
+        let grouped = GROUPED.with(|g| g.get());
+        assert!(compared > 100_000, "{compared}");
+        // Most packets are grouped (the kernels of this CPU, layer by layer).
+        assert!(grouped > rays.len() / 16, "only {grouped} packets grouped");
     }
 
     #[test]

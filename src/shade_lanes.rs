@@ -186,12 +186,25 @@ fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLane
     let mut ray = [0; N];
     let mut object = [0; N];
     // Gather each lane's triangle and ray; padding lanes repeat lane 0.
+    let mesh_of = |obj: u32| match &scene.objects[obj as usize].body {
+        Body::Mesh { mesh, first_prim } => (mesh, *first_prim),
+        Body::Analytic { .. } => unreachable!("shade_lanes::refine takes mesh hits only"),
+    };
+    // Consecutive lanes mostly hit one object: look its mesh up once per run.
+    let mut last = hits[0].1.prim;
+    let mut last_obj = scene.object_of(last);
+    let (mut mesh, mut first_prim) = mesh_of(last_obj);
     for k in 0..N {
         let (i, hit) = hits[k.min(hits.len() - 1)];
-        let obj = scene.object_of(hit.prim);
-        let Body::Mesh { mesh, first_prim } = &scene.objects[obj as usize].body else {
-            unreachable!("shade_lanes::refine takes mesh hits only (eligible)");
-        };
+        if hit.prim != last {
+            last = hit.prim;
+            let obj = scene.object_of(hit.prim);
+            if obj != last_obj {
+                last_obj = obj;
+                (mesh, first_prim) = mesh_of(obj);
+            }
+        }
+        let obj = last_obj;
         let f = (hit.prim - first_prim) as usize;
         let c = mesh.corners(f);
         p0.set(k, c[0].as_dvec3());
@@ -352,16 +365,33 @@ fn shade_lanes(scene: &Scene, s: &SurfaceLanes, visibility: Option<&[f64]>) -> [
     let (mut em, mut ka, mut kd, mut ks) = (zero, zero, zero, zero);
     let (mut shininess, mut alpha) = (F::splat(0.0), F::splat(0.0));
     let mut faceted = M::splat(false);
-    for k in 0..N {
+    let material = |k: usize| {
         let obj = &scene.objects[s.object[k] as usize];
         let m = &scene.materials[scene.material_for(obj, s.front.get(k))];
-        em.set(k, m.emission.truncate());
-        ka.set(k, m.ambient.truncate());
-        kd.set(k, m.diffuse.truncate());
-        ks.set(k, m.specular.truncate());
-        shininess.0[k] = m.shininess;
-        alpha.0[k] = m.alpha();
-        faceted.set(k, obj.shading == ShadingMode::Faceted);
+        (m, obj.shading == ShadingMode::Faceted)
+    };
+    // Usually every lane shows one side of one object: one material, broadcast.
+    let uniform = (1..N).all(|k| s.object[k] == s.object[0] && s.front.0[k] == s.front.0[0]);
+    if uniform {
+        let (m, f) = material(0);
+        em = V3::splat(m.emission.truncate());
+        ka = V3::splat(m.ambient.truncate());
+        kd = V3::splat(m.diffuse.truncate());
+        ks = V3::splat(m.specular.truncate());
+        shininess = F::splat(m.shininess);
+        alpha = F::splat(m.alpha());
+        faceted = M::splat(f);
+    } else {
+        for k in 0..N {
+            let (m, f) = material(k);
+            em.set(k, m.emission.truncate());
+            ka.set(k, m.ambient.truncate());
+            kd.set(k, m.diffuse.truncate());
+            ks.set(k, m.specular.truncate());
+            shininess.0[k] = m.shininess;
+            alpha.0[k] = m.alpha();
+            faceted.set(k, f);
+        }
     }
     let zero_f = F::splat(0.0);
     let n = V3::select(faceted, s.ng, s.ns);
