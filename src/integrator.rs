@@ -82,8 +82,9 @@ pub struct Tracer {
     layer_rays: Vec<Ray>,
     layer_keys: Vec<HitKey>,
     hits: Vec<Hit>,
-    /// Hits for the shading lanes (`shade_lanes::eligible`), with their ray's index.
-    lane_hits: Vec<(u32, Hit)>,
+    /// The hits for the shading lanes (`shade_lanes::eligible`): (ray index, index into
+    /// `hits`).
+    lane_hits: Vec<(u32, u32)>,
     /// Surfaces waiting for their shadow rays (shadows only), with their ray's index; the
     /// lanes' ones in `pending_lanes`.
     pending: Vec<(u32, Surface)>,
@@ -168,7 +169,7 @@ impl Tracer {
                     continue;
                 }
                 if lanes && shade_lanes::eligible(scene, object) {
-                    self.lane_hits.push((i, hit));
+                    self.lane_hits.push((i, j as u32));
                     continue;
                 }
                 let s = surface(scene, &rays[i as usize], &hit);
@@ -185,7 +186,7 @@ impl Tracer {
             }
             let kernel = scene.shading_kernel;
             for chunk in self.lane_hits.chunks(LANES) {
-                let sl = shade_lanes::refine(kernel, scene, rays, chunk);
+                let sl = shade_lanes::refine(kernel, scene, rays, &self.hits, chunk);
                 if scene.features.shadows {
                     self.pending_lanes.push(sl);
                 } else {

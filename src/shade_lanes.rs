@@ -110,23 +110,25 @@ pub struct SurfaceLanes {
     pub front: M,
 }
 
-/// The surface records of `hits` (at most [`LANES`], each `(ray index, hit)` on an
-/// [`eligible`] object) along `rays`, as `surface::surface` builds them.
+/// The surface records of `items` (at most [`LANES`], each `(ray index into rays, index into
+/// hits)`, the hit on an [`eligible`] object), as `surface::surface` builds them. Indices, not
+/// copies: a copied `Hit` pushed and reloaded stalled store forwarding (5 % of a render).
 pub fn refine(
     kernel: ShadingKernel,
     scene: &Scene,
     rays: &[Ray],
-    hits: &[(u32, Hit)],
+    hits: &[Hit],
+    items: &[(u32, u32)],
 ) -> SurfaceLanes {
-    assert!(!hits.is_empty() && hits.len() <= N);
+    assert!(!items.is_empty() && items.len() <= N);
     match kernel {
         // SAFETY: the CPU has the entry point's features (`available`, checked when the kernel
         // was chosen: `Scene::set_shading_kernel`).
         #[cfg(target_arch = "x86_64")]
-        ShadingKernel::Avx512 => unsafe { x86::refine_avx512(scene, rays, hits) },
+        ShadingKernel::Avx512 => unsafe { x86::refine_avx512(scene, rays, hits, items) },
         #[cfg(target_arch = "x86_64")]
-        ShadingKernel::Avx2 => unsafe { x86::refine_avx2(scene, rays, hits) },
-        _ => refine_lanes(scene, rays, hits),
+        ShadingKernel::Avx2 => unsafe { x86::refine_avx2(scene, rays, hits, items) },
+        _ => refine_lanes(scene, rays, hits, items),
     }
 }
 
@@ -154,13 +156,23 @@ mod x86 {
     use super::*;
 
     #[target_feature(enable = "avx2")]
-    pub(super) fn refine_avx2(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLanes {
-        refine_lanes(scene, rays, hits)
+    pub(super) fn refine_avx2(
+        scene: &Scene,
+        rays: &[Ray],
+        hits: &[Hit],
+        items: &[(u32, u32)],
+    ) -> SurfaceLanes {
+        refine_lanes(scene, rays, hits, items)
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-    pub(super) fn refine_avx512(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLanes {
-        refine_lanes(scene, rays, hits)
+    pub(super) fn refine_avx512(
+        scene: &Scene,
+        rays: &[Ray],
+        hits: &[Hit],
+        items: &[(u32, u32)],
+    ) -> SurfaceLanes {
+        refine_lanes(scene, rays, hits, items)
     }
 
     #[target_feature(enable = "avx2")]
@@ -176,7 +188,7 @@ mod x86 {
 
 /// `surface::triangle_surface` over lanes.
 #[inline(always)]
-fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLanes {
+fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[Hit], items: &[(u32, u32)]) -> SurfaceLanes {
     let zero = V3::splat(DVec3::ZERO);
     let (mut p0, mut p1, mut p2) = (zero, zero, zero);
     let (mut n0, mut n1, mut n2) = (zero, zero, zero);
@@ -191,11 +203,12 @@ fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLane
         Body::Analytic { .. } => unreachable!("shade_lanes::refine takes mesh hits only"),
     };
     // Consecutive lanes mostly hit one object: look its mesh up once per run.
-    let mut last = hits[0].1.prim;
+    let mut last = hits[items[0].1 as usize].prim;
     let mut last_obj = scene.object_of(last);
     let (mut mesh, mut first_prim) = mesh_of(last_obj);
     for k in 0..N {
-        let (i, hit) = hits[k.min(hits.len() - 1)];
+        let (i, j) = items[k.min(items.len() - 1)];
+        let hit = hits[j as usize];
         if hit.prim != last {
             last = hit.prim;
             let obj = scene.object_of(hit.prim);
@@ -252,7 +265,7 @@ fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[(u32, Hit)]) -> SurfaceLane
     let (ns, ns_ok) = ((bary.x * n0 + bary.y * n1) + bary.z * n2).try_normalize();
     let ns = V3::select(ns_ok, ns, ng);
     SurfaceLanes {
-        len: hits.len(),
+        len: items.len(),
         ray,
         object,
         p: pos,

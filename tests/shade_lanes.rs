@@ -234,7 +234,11 @@ fn check_hits(scene: &mut Scene, what: &str) -> usize {
             continue;
         }
         for chunk in hits.chunks(shade_lanes::LANES) {
-            let sl = shade_lanes::refine(k, scene, &rays, chunk);
+            let layer: Vec<_> = chunk.iter().map(|&(_, h)| h).collect();
+            let items: Vec<_> = (0..chunk.len() as u32)
+                .map(|j| (chunk[j as usize].0, j))
+                .collect();
+            let sl = shade_lanes::refine(k, scene, &rays, &layer, &items);
             let mut vis = vec![1.0; shade_lanes::LANES * n_lights];
             for (lane, &(r, _)) in chunk.iter().enumerate() {
                 for l in 0..n_lights {
