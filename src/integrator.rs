@@ -244,7 +244,7 @@ impl Tracer {
         // Light by light, so consecutive rays (one packet) head for the same light.
         for (l, light) in scene.lights.iter().enumerate() {
             for (k, (_, s)) in self.pending.iter().enumerate() {
-                if let Some(ray) = shadow_ray(s.p, s.ng, light) {
+                if let Some(ray) = shadow_ray(s.p, s.ng, light, shading::lit_normal(scene, s)) {
                     self.shadow_rays.push(ray);
                     self.shadow_slots.push((k * n_lights + l) as u32);
                 }
@@ -255,7 +255,8 @@ impl Tracer {
                     if cull && !sl.front.get(k) {
                         continue;
                     }
-                    if let Some(ray) = shadow_ray(sl.p.lane(k), sl.ng.lane(k), light) {
+                    let n = shade_lanes::lit_normal(scene, sl, k);
+                    if let Some(ray) = shadow_ray(sl.p.lane(k), sl.ng.lane(k), light, Some(n)) {
                         let row = self.pending.len() + c * LANES + k;
                         self.shadow_rays.push(ray);
                         self.shadow_slots.push((row * n_lights + l) as u32);
@@ -333,10 +334,23 @@ fn composite(
     }
 }
 
-/// The ray from the surface at `p` with geometric normal `ng` toward `light`, starting just off the surface on the light's side;
-/// t in (0, 1] reaches a point light, t > 0 unbounded a directional one.
-pub fn shadow_ray(p: DVec3, ng: DVec3, light: &crate::light::Light) -> Option<Ray> {
+/// The ray from the surface at `p` with geometric normal `ng` toward `light`, starting just off
+/// the surface on the light's side; t in (0, 1] reaches a point light, t > 0 unbounded a
+/// directional one. None when the light has no direction from `p`, or when the lit normal
+/// `n_lit` (`shading::lit_normal`) faces away from it: n.l <= 0 leaves only the ambient term,
+/// which shadows do not scale, so the ray's answer would never be read.
+pub fn shadow_ray(
+    p: DVec3,
+    ng: DVec3,
+    light: &crate::light::Light,
+    n_lit: Option<DVec3>,
+) -> Option<Ray> {
     let (l, dist, _) = lighting::light_geometry(light, p)?;
+    // `> 0` is false for NaN too, as the lighting model's gate.
+    let faces_light = |n: DVec3| n.dot(l) > 0.0;
+    if n_lit.is_some_and(|n| !faces_light(n)) {
+        return None;
+    }
     let side = if ng.dot(l) < 0.0 { -1.0 } else { 1.0 };
     let origin = p + side * SHADOW_OFFSET * (1.0 + p.abs().max_element()) * ng;
     Some(if dist.is_finite() {
@@ -413,7 +427,7 @@ pub fn visibility(scene: &Scene, s: &Surface, l: usize) -> f64 {
     if !scene.features.shadows {
         return 1.0;
     }
-    match shadow_ray(s.p, s.ng, &scene.lights[l]) {
+    match shadow_ray(s.p, s.ng, &scene.lights[l], None) {
         Some(ray) if scene.features.translucency => transmittance(scene, &ray),
         Some(ray) if scene.geometry.occluded(&ray, HitKey::START) => 0.0,
         Some(_) => 1.0,

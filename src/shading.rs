@@ -90,6 +90,18 @@ pub fn oriented(scene: &Scene, s: &Surface, n: DVec3) -> DVec3 {
     }
 }
 
+/// The normal the lighting model receives at the sample itself (oriented), or None when the
+/// model is evaluated elsewhere (flat: the centroid; Gouraud: the corners). Where it exists,
+/// a light with n.l <= 0 adds no diffuse or specular term, so its shadow factor is never read.
+pub fn lit_normal(scene: &Scene, s: &Surface) -> Option<DVec3> {
+    let obj = &scene.objects[s.object as usize];
+    match (s.corners, obj.shading) {
+        (Some(_), ShadingMode::Flat | ShadingMode::Gouraud) => None,
+        (Some(_), ShadingMode::Faceted) => Some(oriented(scene, s, s.ng)),
+        _ => Some(oriented(scene, s, s.ns)),
+    }
+}
+
 /// The fragment colour of surface `s`, before `Output` clamping. `visibility(i)` is light i's
 /// shadow factor at the sample.
 pub fn fragment(scene: &Scene, s: &Surface, visibility: &dyn Fn(usize) -> f64) -> DVec4 {
