@@ -1,7 +1,8 @@
 //! `refshade bench`: a fixed set of scenes rendered end to end, with two timings each.
 //!
 //! ```text
-//! refshade bench [--runs 5] [--threads N] [--only NAME] [--traversal auto] [--vs-mitsuba]
+//! refshade bench [--runs 5] [--threads N] [--only NAME] [--traversal auto] [--shading auto]
+//!                 [--vs-mitsuba]
 //! ```
 //!
 //! - **render**: the render alone, in this process, after one warm-up render: the median (and
@@ -9,6 +10,7 @@
 //! - **process**: the whole process as a user runs it, `refshade render SCENE -o x.png --spp N
 //!   --quiet` (load + BVH build + render + PNG write), started `--runs` times after one
 //!   warm-up; wall time, and the child's peak resident memory from `wait4`'s `ru_maxrss`.
+//!   The child gets the same `--bvh` and `--shading` as the renders in this process.
 //! - `--vs-mitsuba` renders the same scenes with Mitsuba 3 in the same run: the exported scene
 //!   (`refshade export`) through `benches/mitsuba_time.py` (render alone, after a warm-up, in
 //!   one Python process) and `tests/mitsuba/render.py` (the whole process), both with the
@@ -25,6 +27,7 @@ use crate::film::Image;
 use crate::render::{RenderOptions, render};
 use crate::sampler::SamplerKind;
 use crate::scene::Scene;
+use crate::shade_lanes::ShadingKernel;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -115,6 +118,8 @@ pub struct BenchOptions {
     /// Only cases whose name contains this.
     pub only: Option<String>,
     pub traversal: Traversal,
+    /// The shading kernel of every refshade run (render alone and whole process).
+    pub shading: ShadingKernel,
     /// The BVH preset of every refshade run (render alone and whole process).
     pub bvh: BuildQuality,
     pub vs_mitsuba: bool,
@@ -207,12 +212,13 @@ pub fn own_peak_bytes() -> u64 {
 }
 
 /// Loads `path` with `spp` samples (a centre-sampled scene becomes jittered, as `--spp` does on
-/// the command line), the size given and the traversal chosen.
+/// the command line), the size given and the traversal and shading kernel chosen.
 pub fn load(
     path: &Path,
     spp: u32,
     size: (Option<u32>, Option<u32>),
     traversal: Traversal,
+    shading: ShadingKernel,
     bvh: BuildQuality,
 ) -> Result<Scene> {
     let mut scene = Scene::load_with(path, bvh)?;
@@ -231,7 +237,18 @@ pub fn load(
         .check_spp(spp)
         .map_err(|e| Error::usage(format!("{}: {e}", path.display())))?;
     scene.geometry.set_traversal(traversal);
+    scene.set_shading_kernel(shading);
     Ok(scene)
+}
+
+/// The kernel a scene given `kernel` shades with: `Scene::set_shading_kernel` runs one the CPU
+/// lacks as [`ShadingKernel::Portable`], and the report and the child processes name that one.
+pub fn resolved_shading(kernel: ShadingKernel) -> ShadingKernel {
+    if kernel.available() {
+        kernel
+    } else {
+        ShadingKernel::Portable
+    }
 }
 
 /// `runs` renders after one warm-up; the render times and the warm-up's image.
@@ -359,14 +376,17 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     let tmp = std::env::temp_dir().join(format!("refshade-bench-{}", std::process::id()));
     std::fs::create_dir_all(&tmp)
         .map_err(|e| Error::runtime(Some(&tmp), format!("cannot create: {e}")))?;
+    let shading = resolved_shading(opts.shading);
     let ropts = RenderOptions {
         threads: opts.threads,
         ..RenderOptions::default()
     };
     let mut report = String::new();
     report.push_str(&format!(
-        "traversal: {}, BVH preset: {}, threads: {}, runs: {} (after one warm-up)\n\n",
+        "traversal: {}, shading: {}, BVH preset: {}, threads: {}, runs: {} \
+         (after one warm-up)\n\n",
         opts.traversal.resolve().name(),
+        shading.name(),
         opts.bvh.name(),
         opts.threads.map_or_else(
             || rayon::current_num_threads().to_string(),
@@ -452,6 +472,8 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                         "--quiet",
                         "--bvh",
                         opts.bvh.name(),
+                        "--shading",
+                        shading.name(),
                     ]);
                     if let Some(n) = opts.threads {
                         c.args(["--threads", &n.to_string()]);
@@ -504,7 +526,14 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         cases.iter().zip(children)
     {
         let start = Instant::now();
-        let scene = load(path, spp, (*width, *height), opts.traversal, opts.bvh)?;
+        let scene = load(
+            path,
+            spp,
+            (*width, *height),
+            opts.traversal,
+            shading,
+            opts.bvh,
+        )?;
         let load_s = start.elapsed().as_secs_f64();
         let cam = &scene.camera;
         let samples = cam.width as f64 * cam.height as f64 * spp as f64;

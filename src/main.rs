@@ -53,6 +53,10 @@ struct BenchArgs {
     /// depend on it; the whole-process runs always use auto).
     #[arg(long, default_value = "auto")]
     traversal: String,
+    /// Shading of Phong and faceted mesh hits: auto, scalar, portable, avx2 or avx512 (the
+    /// image does not depend on it; the whole-process runs get the same kernel).
+    #[arg(long, default_value = "auto")]
+    shading: String,
     /// BVH build preset: very_fast, fast, medium or slow (the image does not depend on it).
     #[arg(long, default_value = BuildQuality::default().name())]
     bvh: String,
@@ -276,6 +280,12 @@ fn run_bench(a: BenchArgs) -> Result<()> {
             a.traversal
         ))
     })?;
+    let shading = ShadingKernel::from_name(&a.shading).ok_or_else(|| {
+        Error::usage(format!(
+            "--shading {}: not one of auto, scalar, portable, avx2, avx512",
+            a.shading
+        ))
+    })?;
     if a.runs == 0 || a.threads == Some(0) {
         return Err(Error::usage("--runs and --threads must be at least 1"));
     }
@@ -287,6 +297,7 @@ fn run_bench(a: BenchArgs) -> Result<()> {
         threads: a.threads,
         only: a.only,
         traversal,
+        shading,
         bvh: bvh_quality(&a.bvh)?,
         vs_mitsuba: a.vs_mitsuba,
         no_process: a.no_process,
