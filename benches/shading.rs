@@ -9,6 +9,10 @@
 //! specular, shininess 50), its camera hits (4 jittered samples per pixel, in tile batches) traced
 //! once beforehand; then the surface record alone, and the records of a batch followed by their
 //! fragments, as the integrator calls them. The difference of the two is the lighting model.
+//! The same hits through the shading lanes (src/shade_lanes.rs), 16 at a time as the integrator
+//! sends them: `lanes_refine/KERNEL` (the records alone) and `lanes_refine_and_shade/KERNEL`
+//! (records, then colours without shadows), for the best kernel of this CPU and, when that is
+//! avx512, for avx2 as well. Every case reports hits per second.
 //!
 //! `cargo bench --bench shading`
 
@@ -19,6 +23,7 @@ use glam::DVec4;
 use refshade::integrator::{Counters, trace_batch};
 use refshade::ray::{Hit, HitKey, Ray};
 use refshade::scene::Scene;
+use refshade::shade_lanes::{self, LANES, ShadingKernel};
 use refshade::shading::fragment;
 use refshade::surface::{Surface, surface};
 use std::hint::black_box;
@@ -149,6 +154,14 @@ fn headline_hits() -> (Scene, Vec<Vec<(Ray, Hit)>>) {
     (scene, batches)
 }
 
+/// One batch's hits as the shading lanes take them: rays and hits apart, and the (ray, hit)
+/// index pairs of the eligible ones.
+struct LaneBatch {
+    rays: Vec<Ray>,
+    hits: Vec<Hit>,
+    items: Vec<(u32, u32)>,
+}
+
 fn per_hit(c: &mut Criterion) {
     let (scene, batches) = headline_hits();
     let hits: usize = batches.iter().map(Vec::len).sum();
@@ -179,6 +192,50 @@ fn per_hit(c: &mut Criterion) {
             }
         })
     });
+    let lane_batches: Vec<LaneBatch> = batches
+        .iter()
+        .map(|batch| {
+            let (rays, hits): (Vec<Ray>, Vec<Hit>) = batch.iter().copied().unzip();
+            let items = (0..hits.len() as u32)
+                .filter(|&k| shade_lanes::eligible(&scene, scene.object_of(hits[k as usize].prim)))
+                .map(|k| (k, k))
+                .collect();
+            LaneBatch { rays, hits, items }
+        })
+        .collect();
+    let eligible: usize = lane_batches.iter().map(|b| b.items.len()).sum();
+    assert_eq!(eligible, hits, "every headline hit is on a Phong mesh");
+    let mut kernels = vec![ShadingKernel::best()];
+    if kernels[0] == ShadingKernel::Avx512 {
+        kernels.push(ShadingKernel::Avx2);
+    }
+    for kernel in kernels.into_iter().filter(|k| k.available()) {
+        g.bench_function(BenchmarkId::new("lanes_refine", kernel.name()), |b| {
+            b.iter(|| {
+                for lb in &lane_batches {
+                    for chunk in lb.items.chunks(LANES) {
+                        black_box(shade_lanes::refine(
+                            kernel, &scene, &lb.rays, &lb.hits, chunk,
+                        ));
+                    }
+                }
+            })
+        });
+        // As the integrator does without shadows: each chunk lit as soon as it is refined.
+        g.bench_function(
+            BenchmarkId::new("lanes_refine_and_shade", kernel.name()),
+            |b| {
+                b.iter(|| {
+                    for lb in &lane_batches {
+                        for chunk in lb.items.chunks(LANES) {
+                            let sl = shade_lanes::refine(kernel, &scene, &lb.rays, &lb.hits, chunk);
+                            black_box(shade_lanes::shade(kernel, &scene, &sl, None));
+                        }
+                    }
+                })
+            },
+        );
+    }
     g.finish();
 }
 
