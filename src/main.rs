@@ -117,7 +117,7 @@ struct RenderArgs {
     #[arg(long, default_value = BuildQuality::default().name())]
     bvh: String,
     /// Shading of Phong and faceted mesh hits: auto, scalar (one hit at a time, the oracle),
-    /// portable, avx2 or avx512 (eight f64 lanes). The image does not depend on it.
+    /// portable, avx2 or avx512 (16 hits in f64 lanes). The image does not depend on it.
     #[arg(long, default_value = "auto")]
     shading: String,
     /// Tile side in pixels. The image does not depend on it.
@@ -162,12 +162,7 @@ fn run_render(a: RenderArgs) -> Result<()> {
     output::format_of(&out)?;
     let mut scene = Scene::load_with(&a.scene, bvh_quality(&a.bvh)?)?;
     apply_overrides(&mut scene, &a)?;
-    let kernel = ShadingKernel::from_name(&a.shading).ok_or_else(|| {
-        Error::usage(format!(
-            "--shading {}: not one of auto, scalar, portable, avx2, avx512",
-            a.shading
-        ))
-    })?;
+    let kernel = shading_kernel(&a.shading)?;
     scene.set_shading_kernel(kernel);
     for w in &scene.warnings {
         eprintln!("refshade: warning: {w}");
@@ -238,6 +233,14 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
+fn shading_kernel(name: &str) -> Result<ShadingKernel> {
+    ShadingKernel::from_name(name).ok_or_else(|| {
+        Error::usage(format!(
+            "--shading {name}: not one of auto, scalar, portable, avx2, avx512"
+        ))
+    })
+}
+
 fn bvh_quality(name: &str) -> Result<BuildQuality> {
     BuildQuality::from_name(name).ok_or_else(|| {
         Error::usage(format!(
@@ -280,12 +283,7 @@ fn run_bench(a: BenchArgs) -> Result<()> {
             a.traversal
         ))
     })?;
-    let shading = ShadingKernel::from_name(&a.shading).ok_or_else(|| {
-        Error::usage(format!(
-            "--shading {}: not one of auto, scalar, portable, avx2, avx512",
-            a.shading
-        ))
-    })?;
+    let shading = shading_kernel(&a.shading)?;
     if a.runs == 0 || a.threads == Some(0) {
         return Err(Error::usage("--runs and --threads must be at least 1"));
     }

@@ -161,8 +161,25 @@ fn png_output_and_summary() {
 fn bvh_preset_changes_no_pixel_and_a_bad_one_is_named() {
     // The answer of every query is defined by the triangle test alone (src/bvh.rs), so the
     // preset, which only reshapes the tree, must not move a bit of the image.
-    let exr = |q: &str| {
-        let out = tmp(&format!("bvh-{q}.exr"));
+    changes_no_pixel("--bvh", &["medium", "very_fast", "fast", "slow"], "quick");
+}
+
+#[test]
+fn shading_kernel_changes_no_pixel_and_a_bad_one_is_named() {
+    // The lanes compute the scalar path's operations (src/shade_lanes.rs); a kernel the CPU
+    // lacks falls back to the portable lanes.
+    changes_no_pixel(
+        "--shading",
+        &["scalar", "auto", "portable", "avx2", "avx512"],
+        "sse9",
+    );
+}
+
+/// Renders the default scene with `flag` set to each of `values` (the first is the reference)
+/// and checks the EXR bytes are the same; `bad` must exit 2 naming the flag and value.
+fn changes_no_pixel(flag: &str, values: &[&str], bad: &str) {
+    let exr = |v: &str| {
+        let out = tmp(&format!("{}-{v}.exr", flag.trim_start_matches('-')));
         let o = refshade(&[
             "render",
             "scenes/default.toml",
@@ -174,18 +191,19 @@ fn bvh_preset_changes_no_pixel_and_a_bad_one_is_named() {
             "40",
             "--spp",
             "4",
-            "--bvh",
-            q,
+            flag,
+            v,
             "--quiet",
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         std::fs::read(&out).unwrap()
     };
-    let medium = exr("medium");
-    for q in ["very_fast", "fast", "slow"] {
-        assert!(exr(q) == medium, "--bvh {q} changed the image");
+    let reference = exr(values[0]);
+    for v in &values[1..] {
+        assert!(exr(v) == reference, "{flag} {v} changed the image");
     }
-    let o = refshade(&["render", "scenes/default.toml", "--bvh", "quick"]);
+    let o = refshade(&["render", "scenes/default.toml", flag, bad]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--bvh quick: not one of"));
+    let msg = format!("{flag} {bad}: not one of");
+    assert!(String::from_utf8_lossy(&o.stderr).contains(&msg));
 }
