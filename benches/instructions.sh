@@ -21,16 +21,23 @@ count() { # scene, extra args...
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.4f", a / b }'; }
 echo "| case | instructions | ratio to its base | expected |"
 echo "|---|---|---|---|"
-b=$(count "$D/base.toml" --width 128 --height 128 --spp 4)
-echo "| headline sphere, 128x128, 4 spp (base) | $b | 1 | - |"
-p=$(count "$D/base.toml" --width 256 --height 256 --spp 4)
-echo "| 256x256 (4x pixels) | $p | $(ratio "$p" "$b") | 4 |"
-q=$(count "$D/base.toml" --width 512 --height 512 --spp 4)
-echo "| 512x512 (4x the pixels of 256x256) | $q | $(ratio "$q" "$p") | 4 |"
-s=$(count "$D/base.toml" --width 128 --height 128 --spp 16)
-echo "| 16 spp (4x samples) | $s | $(ratio "$s" "$b") | 4 |"
+# At 16 spp and more a 16-lane packet is one pixel's samples (render.rs): the packet shape is
+# fixed, so this ladder measures the cost of more pixels and more samples alone.
+b=$(count "$D/base.toml" --width 256 --height 256 --spp 16)
+echo "| headline sphere, 256x256, 16 spp (base) | $b | 1 | - |"
+p=$(count "$D/base.toml" --width 512 --height 512 --spp 16)
+echo "| 512x512 (4x pixels) | $p | $(ratio "$p" "$b") | 4 |"
+s=$(count "$D/base.toml" --width 256 --height 256 --spp 64)
+echo "| 64 spp (4x samples) | $s | $(ratio "$s" "$b") | 4 |"
 for v in unused_material cull max_depth1; do
-	c=$(count "$D/$v.toml" --width 128 --height 128 --spp 4)
+	c=$(count "$D/$v.toml" --width 256 --height 256 --spp 16)
 	echo "| $v (unused feature) | $c | $(ratio "$c" "$b") | 1 |"
 done
+# Below 16 spp a packet spans 16 / spp pixels, so coarser pixels and fewer samples make it
+# less coherent: these ratios fall under 4 because the cost per sample falls.
+l=$(count "$D/base.toml" --width 128 --height 128 --spp 4)
+echo "| 128x128, 4 spp (base of the two rows below) | $l | 1 | - |"
+q=$(count "$D/base.toml" --width 256 --height 256 --spp 4)
+echo "| 256x256, 4 spp (4x pixels) | $q | $(ratio "$q" "$l") | 4 or less |"
+echo "| 256x256, 16 spp (4x samples of the row above) | $b | $(ratio "$b" "$q") | 4 or less |"
 rm -rf "$D"

@@ -76,6 +76,9 @@ def error_vs_time():
         ax.plot([p[0] for p in pts], [p[1] for p in pts], 'o-', label=name)
     ax.set_xscale('log')
     ax.set_yscale('log')
+    # Minor tick labels of a log axis over two decades collide: label the decades only.
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel('render seconds (after a warm-up)')
     ax.set_ylabel('RMSE against a 1024-spp refshade reference')
     ax.set_title('headline sphere, 512 x 512, independent samples')

@@ -13,7 +13,8 @@
 //!        camera.rs  material.rs  light.rs  object.rs (transform.rs, obj.rs, shapes.rs,
 //!        teapot.rs, normals.rs, mesh.rs)
 //!   -> accelerator            geometry.rs     bvh.rs (obvhs nodes, own robust traversal),
-//!                                             packet.rs (8/16-ray SIMD packets),
+//!                                             packet.rs (8/16-ray SIMD packets, grouped:
+//!                                             packet/frustum.rs),
 //!                                             triangle.rs (watertight test), analytic.rs
 //!   -> camera rays            camera.rs, sampler.rs     one batch per tile and sample group,
 //!                             raygen.rs                 generated in SIMD lanes
@@ -21,7 +22,7 @@
 //!   -> surface record         surface.rs      f64 refinement, normals, uv
 //!   -> shading mode           shading.rs      flat / faceted / Gouraud / Phong, back faces
 //!   -> lighting model         lighting.rs     OpenGL 2.1 section 2.14.1, in f64
-//!   -> eight hits at once     shade_lanes.rs  surface + shading + lighting over f64 lanes
+//!   -> 16 hits at once        shade_lanes.rs  surface + shading + lighting over f64 lanes
 //!                                             (wide.rs), bit-identical to the three above
 //!   -> compositing, shadows   integrator.rs   front-to-back through translucent surfaces
 //!   -> film                   film.rs         box filter, f64 sums in sample order
