@@ -29,7 +29,8 @@
 //!   -> image files            output.rs       EXR float32 linear / PNG 8-bit sRGB
 //! ```
 //! `render.rs` runs the loop in parallel tiles, `bench.rs` times fixed scenes end to end, `export.rs` writes the resolved scene for the
-//! Mitsuba and OpenGL cross-checks, `debug_pixel.rs` explains one pixel.
+//! Mitsuba and OpenGL cross-checks, `debug_pixel.rs` explains one pixel, `isa.rs` detects the
+//! instruction sets the lane kernels run on.
 //!
 //! ## Conventions
 //! - World space is right-handed; the camera's eye space is OpenGL's (looks down -z, +y up).
@@ -51,6 +52,7 @@ pub mod export;
 pub mod film;
 pub mod geometry;
 pub mod integrator;
+pub mod isa;
 pub mod light;
 pub mod lighting;
 pub mod material;

@@ -36,45 +36,8 @@ const RUN: usize = 256;
 /// groups).
 pub const MAX_GROUP: u32 = 16;
 
-/// Which compiled generator runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kernel {
-    /// The build's baseline (SSE2 on x86-64).
-    Portable,
-    /// Compiled for AVX2.
-    Avx2,
-    /// Compiled for AVX-512 (F, VL, DQ).
-    Avx512,
-}
-
-impl Kernel {
-    pub const ALL: [Kernel; 3] = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512];
-
-    /// Whether this CPU can run the kernel.
-    pub fn available(self) -> bool {
-        match self {
-            Kernel::Portable => true,
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => {
-                std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
-        }
-    }
-
-    /// The widest kernel this CPU runs.
-    pub fn best() -> Kernel {
-        [Kernel::Avx512, Kernel::Avx2]
-            .into_iter()
-            .find(|k| k.available())
-            .unwrap_or(Kernel::Portable)
-    }
-}
+/// Which compiled generator runs: the instruction set it is compiled for.
+pub use crate::isa::Isa as Kernel;
 
 /// The camera and sampler constants of a render, ready for the lanes.
 #[derive(Clone, Debug)]

@@ -13,6 +13,7 @@
 //! Flat and Gouraud shading (which light the corners) and analytic shapes stay scalar: the
 //! integrator sends only [`eligible`] hits here.
 
+use crate::isa::Isa;
 use crate::light::{Attenuation, Light};
 use crate::lighting::SpecularModel;
 use crate::power;
@@ -46,28 +47,27 @@ impl ShadingKernel {
         ShadingKernel::Avx512,
     ];
 
-    pub fn available(self) -> bool {
+    /// The instruction set of a lane kernel (None: the scalar path).
+    pub fn isa(self) -> Option<Isa> {
         match self {
-            ShadingKernel::Scalar | ShadingKernel::Portable => true,
-            #[cfg(target_arch = "x86_64")]
-            ShadingKernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-            #[cfg(target_arch = "x86_64")]
-            ShadingKernel::Avx512 => {
-                std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
+            ShadingKernel::Scalar => None,
+            ShadingKernel::Portable => Some(Isa::Portable),
+            ShadingKernel::Avx2 => Some(Isa::Avx2),
+            ShadingKernel::Avx512 => Some(Isa::Avx512),
         }
+    }
+
+    pub fn available(self) -> bool {
+        self.isa().is_none_or(Isa::available)
     }
 
     /// The widest kernel this CPU runs.
     pub fn best() -> ShadingKernel {
-        [ShadingKernel::Avx512, ShadingKernel::Avx2]
-            .into_iter()
-            .find(|k| k.available())
-            .unwrap_or(ShadingKernel::Portable)
+        match Isa::best() {
+            Isa::Portable => ShadingKernel::Portable,
+            Isa::Avx2 => ShadingKernel::Avx2,
+            Isa::Avx512 => ShadingKernel::Avx512,
+        }
     }
 
     /// A kernel by its command-line name; "auto" is [`ShadingKernel::best`].

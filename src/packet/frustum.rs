@@ -116,23 +116,13 @@ impl Frustum {
             return None;
         }
         let mean = mean_dir.normalize_or_zero();
-        #[cfg(test)]
-        if super::FORCE_PACKETS.with(|f| f.get()) {
-            // Tests group every packet the bounds allow, however spread: wide intervals
-            // exercise the conservative test on every ray set.
-            return Some(Frustum {
-                octant,
-                o_lo: [r[0].0, r[1].0, r[2].0],
-                o_hi: [r[0].1, r[1].1, r[2].1],
-                i_lo: [r[3].0, r[4].0, r[5].0],
-                i_hi: [r[3].1, r[4].1, r[5].1],
-                t_lo: r[6].0,
-                mean_dir,
-            });
-        }
         let coherent = ps
             .iter()
             .all(|p| p.pending == 0 || p.mean_dir.normalize_or_zero().dot(mean) >= GROUP_COS);
+        // Tests group every packet the bounds allow, however spread: wide intervals exercise
+        // the conservative test on every ray set.
+        #[cfg(test)]
+        let coherent = coherent || super::FORCE_PACKETS.with(|f| f.get());
         coherent.then_some(Frustum {
             octant,
             o_lo: [r[0].0, r[1].0, r[2].0],
