@@ -287,27 +287,59 @@ fn pick<V: Lanes>(k0: V::M, k1: V::M, x: V, y: V, z: V) -> V {
     V::select(k0, x, V::select(k1, y, z))
 }
 
+/// The near and far slab terms `(plane - o) * (1 / d)` of `b` per axis, each lane choosing
+/// its planes by the sign of its `1 / d` (`neg`).
+#[inline(always)]
+fn slab_terms<V: Lanes>(b: &Aabb, o: [V; 3], inv: [V; 3], neg: [V::M; 3]) -> ([V; 3], [V; 3]) {
+    let (lo, hi) = (b.min.to_array(), b.max.to_array());
+    let (mut near, mut far) = ([V::splat(0.0); 3], [V::splat(0.0); 3]);
+    for k in 0..3 {
+        let t0 = V::splat(lo[k]).sub(o[k]).mul(inv[k]);
+        let t1 = V::splat(hi[k]).sub(o[k]).mul(inv[k]);
+        near[k] = V::select(neg[k], t1, t0);
+        far[k] = V::select(neg[k], t0, t1);
+    }
+    (near, far)
+}
+
+/// [`QueryRay::slab`]'s fold of the slab terms into the entry and exit distances, within the
+/// culling bounds `t_lo`, `t_hi`.
+///
+/// [`QueryRay::slab`]: crate::bvh::QueryRay::slab
+#[inline(always)]
+fn fold<V: Lanes>(t_lo: V, t_hi: V, near: [V; 3], far: [V; 3]) -> (V, V) {
+    let [nx, ny, nz] = near;
+    let [fx, fy, fz] = far;
+    // `max(a, b)` keeps `b` when `a` is NaN: the NaN term drops out, as in the scalar fold.
+    let t_near = nz.max(ny.max(nx.max(t_lo)));
+    let t_far = fz.min(fy.min(fx.min(V::splat(f32::INFINITY))));
+    let t_far = t_hi.min(t_far.mul(V::splat(FAR_SCALE)));
+    (t_near, t_far)
+}
+
 impl<V: Lanes> Packet<V> {
     /// The packet of `rays` (at most `V::N`). The per-lane constants are `TriRay::from_ray`'s
     /// and `QueryRay::new`'s, computed lane-parallel with the same operations (so the
     /// divisions run in SIMD); lanes without a valid ray get `t_hi = -inf` and never take part.
     #[inline(always)]
     /// `best` (the caller's hit slots) starts at `(t_max, NO_PRIM)`.
-    fn new(rays: &[Ray], after: &[HitKey], best: &mut [Hit]) -> Packet<V> {
+    ///
+    /// None when no lane meets `root` (the BVH's root box) by its own slab test, the first
+    /// test of the single-ray traversal too: every answer is then a miss, and `best` holds
+    /// [`Hit::MISS`]. Background rays (most of the headline's) stop here, before the
+    /// permutation, the shear and the coherence test are set up.
+    fn new(rays: &[Ray], after: &[HitKey], best: &mut [Hit], root: &Aabb) -> Option<Packet<V>> {
         debug_assert!(rays.len() <= V::N && rays.len() == after.len());
         debug_assert!(rays.len() == best.len());
         // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
         let [ox, oy, oz, dx, dy, dz] = V::load_rays(rays);
-        let mut lo = [0.0f32; MAX_LANES];
-        let mut hi = [f32::NEG_INFINITY; MAX_LANES];
-        for (l, ((r, &k), b)) in rays.iter().zip(after).zip(best).enumerate() {
-            lo[l] = lower_bound(k);
-            hi[l] = upper_bound(r.t_max);
+        for (r, b) in rays.iter().zip(best.iter_mut()) {
             *b = Hit {
                 t: r.t_max,
                 ..Hit::MISS
             };
         }
+        let (t_lo, t_hi) = Self::bounds(rays, after);
         let (zero, inf) = (V::splat(0.0), V::splat(f32::INFINITY));
 
         // TriRay::from_ray: a lane hits nothing unless its origin and direction are finite
@@ -327,7 +359,23 @@ impl<V: Lanes> Packet<V> {
         };
         let pending = ok.bits() & present;
         let on = V::mask(pending);
-        let t_hi = V::select(on, V::load(&hi), V::splat(f32::NEG_INFINITY));
+        let t_hi = V::select(on, t_hi, V::splat(f32::NEG_INFINITY));
+        let one = V::splat(1.0);
+        // QueryRay::new: 1 / d, +-inf for a zero component.
+        let (ix, iy, iz) = (one.div(dx), one.div(dy), one.div(dz));
+        let (neg_x, neg_y, neg_z) = (ix.lt(zero), iy.lt(zero), iz.lt(zero));
+        // The root's slab test, as `traverse` does it first (`slab_terms` is `slab`'s
+        // per-lane form: the same values).
+        let (near, far) = slab_terms(root, [ox, oy, oz], [ix, iy, iz], [neg_x, neg_y, neg_z]);
+        let (near, far) = fold(t_lo, t_hi, near, far);
+        let pending = pending & near.le(far).bits();
+        let t_hi = V::select(V::mask(pending), t_hi, V::splat(f32::NEG_INFINITY));
+        if pending == 0 {
+            for b in best.iter_mut() {
+                *b = Hit::MISS;
+            }
+            return None;
+        }
 
         // TriRay::new: kz = argmax |d| (ties to the later axis), kx, ky the next two,
         // swapped when d[kz] < 0.
@@ -352,9 +400,6 @@ impl<V: Lanes> Packet<V> {
         };
         let dkx = pick::<V>(perm.x0, perm.x1, dx, dy, dz);
         let dky = pick::<V>(perm.y0, perm.y1, dx, dy, dz);
-        let one = V::splat(1.0);
-        // QueryRay::new: 1 / d, +-inf for a zero component.
-        let (ix, iy, iz) = (one.div(dx), one.div(dy), one.div(dz));
 
         // One permutation for the packet if every valid lane has the same.
         let same = |m: V::M| {
@@ -388,8 +433,8 @@ impl<V: Lanes> Packet<V> {
             None
         };
 
+        let on = V::mask(pending);
         let sum = |v: V| V::select(on, v, zero).sum();
-        let (neg_x, neg_y, neg_z) = (ix.lt(zero), iy.lt(zero), iz.lt(zero));
         // The near plane is max where 1 / d < 0 (-0 included), as QueryRay::slab selects.
         let sign = |m: V::M| match m.bits() & pending {
             0 => Some(false),
@@ -411,7 +456,7 @@ impl<V: Lanes> Packet<V> {
             }
             _ => None,
         };
-        Packet {
+        Some(Packet {
             ox,
             oy,
             oz,
@@ -430,7 +475,7 @@ impl<V: Lanes> Packet<V> {
             sz: pick::<V>(perm.z0, perm.z1, ix, iy, iz),
             perm,
             uniform,
-            t_lo: V::load(&lo),
+            t_lo,
             t_hi,
             dx,
             dy,
@@ -438,7 +483,30 @@ impl<V: Lanes> Packet<V> {
             octant,
             mean_dir: Vec3A::new(sum(dx), sum(dy), sum(dz)),
             pending,
+        })
+    }
+
+    /// Each lane's culling bounds: [`lower_bound`] of its key and [`upper_bound`] of its
+    /// `t_max` (lanes past `rays.len()`: 0 and `-inf`). A batch's first layer has one key and
+    /// one `t_max` for every ray: one conversion, splat, instead of sixteen scalar stores that
+    /// the vector load then waits for (store forwarding fails across them).
+    #[inline(always)]
+    fn bounds(rays: &[Ray], after: &[HitKey]) -> (V, V) {
+        let (t0, k0) = (rays[0].t_max, after[0]);
+        if rays.iter().all(|r| r.t_max.to_bits() == t0.to_bits())
+            && after
+                .iter()
+                .all(|k| k.t.to_bits() == k0.t.to_bits() && k.prim == k0.prim)
+        {
+            return (V::splat(lower_bound(k0)), V::splat(upper_bound(t0)));
         }
+        let mut lo = [0.0f32; MAX_LANES];
+        let mut hi = [f32::NEG_INFINITY; MAX_LANES];
+        for (l, (r, &k)) in rays.iter().zip(after).enumerate() {
+            lo[l] = lower_bound(k);
+            hi[l] = upper_bound(r.t_max);
+        }
+        (V::load(&lo), V::load(&hi))
     }
 
     /// Whether the valid lanes point roughly the same way (see [`COHERENT_COS`]).
@@ -500,29 +568,16 @@ impl<V: Lanes> Packet<V> {
     /// The per-lane entry and exit distances of `b`, near and far planes chosen per lane.
     #[inline(always)]
     fn slab_terms(&self, b: &Aabb) -> (V, V) {
-        let (lo, hi) = (b.min, b.max);
-        let x0 = V::splat(lo.x).sub(self.ox).mul(self.ix);
-        let x1 = V::splat(hi.x).sub(self.ox).mul(self.ix);
-        let y0 = V::splat(lo.y).sub(self.oy).mul(self.iy);
-        let y1 = V::splat(hi.y).sub(self.oy).mul(self.iy);
-        let z0 = V::splat(lo.z).sub(self.oz).mul(self.iz);
-        let z1 = V::splat(hi.z).sub(self.oz).mul(self.iz);
-        let (nx, fx) = (V::select(self.neg_x, x1, x0), V::select(self.neg_x, x0, x1));
-        let (ny, fy) = (V::select(self.neg_y, y1, y0), V::select(self.neg_y, y0, y1));
-        let (nz, fz) = (V::select(self.neg_z, z1, z0), V::select(self.neg_z, z0, z1));
-        self.fold(nx, ny, nz, fx, fy, fz)
+        let o = [self.ox, self.oy, self.oz];
+        let (near, far) = slab_terms(b, o, [self.ix, self.iy, self.iz], [
+            self.neg_x, self.neg_y, self.neg_z,
+        ]);
+        fold(self.t_lo, self.t_hi, near, far)
     }
 
-    /// [`QueryRay::slab`]'s fold of the slab terms into the entry and exit distances.
-    ///
-    /// [`QueryRay::slab`]: crate::bvh::QueryRay::slab
     #[inline(always)]
     fn fold(&self, nx: V, ny: V, nz: V, fx: V, fy: V, fz: V) -> (V, V) {
-        // `max(a, b)` keeps `b` when `a` is NaN: the NaN term drops out, as in the scalar fold.
-        let t_near = nz.max(ny.max(nx.max(self.t_lo)));
-        let t_far = fz.min(fy.min(fx.min(V::splat(f32::INFINITY))));
-        let t_far = self.t_hi.min(t_far.mul(V::splat(FAR_SCALE)));
-        (t_near, t_far)
+        fold(self.t_lo, self.t_hi, [nx, ny, nz], [fx, fy, fz])
     }
 
     /// Vertex `i` of `tri` in every lane's (kx, ky, kz) order.
@@ -723,6 +778,10 @@ fn run<V: Lanes, const ANY_HIT: bool>(
     assert!(V::N <= MAX_LANES);
     assert_eq!(rays.len(), after.len());
     assert_eq!(rays.len(), hits.len());
+    let Some(root) = bvh.nodes().first().map(|n| n.aabb()) else {
+        hits.fill(Hit::MISS);
+        return;
+    };
     // A depth-first walk that descends into one child and pushes the other holds at most one
     // entry per level.
     let mut stack = Stack {
@@ -746,7 +805,9 @@ fn run<V: Lanes, const ANY_HIT: bool>(
             .zip(hg.chunks_mut(V::N))
             .enumerate()
         {
-            let p = Packet::<V>::new(r, a, h);
+            let Some(p) = Packet::<V>::new(r, a, h, root) else {
+                continue;
+            };
             if !p.coherent() {
                 deferred.push((g * frustum::GROUP + c) as u32);
                 continue;
@@ -1053,7 +1114,12 @@ mod tests {
                 })
                 .collect();
             let mut best = [Hit::MISS; 8];
-            let p = Packet::<Portable8>::new(&rays[..8], &keys[..8], &mut best);
+            // A root box holding everything, so that only the bounds can drop a lane.
+            let everywhere = Aabb::new(Vec3A::NEG_INFINITY, Vec3A::INFINITY);
+            let Some(p) = Packet::<Portable8>::new(&rays[..8], &keys[..8], &mut best, &everywhere)
+            else {
+                continue;
+            };
             let all = Portable8::mask(u32::MAX);
             let mut got = [[0.0; MAX_LANES]; 2];
             p.slab::<false>(&b, all).0.store(&mut got[0]);
