@@ -38,6 +38,7 @@ mod lanes;
 
 use glam::{Vec3, Vec3A};
 use obvhs::aabb::Aabb;
+use smallvec::SmallVec;
 
 #[cfg(target_arch = "x86_64")]
 use lanes::{Avx2x8, Avx512x16};
@@ -784,12 +785,15 @@ fn run<V: Lanes, const ANY_HIT: bool>(
     };
     // A depth-first walk that descends into one child and pushes the other holds at most one
     // entry per level.
+    // On this call's stack frame (one call per batch of 256 rays; heap buffers allocated
+    // and freed per call were 3 % of a background-only render).
+    let depth = bvh.stats().depth + 1;
     let mut stack = Stack {
-        node: vec![0; bvh.stats().depth + 1],
-        t_near: vec![V::splat(MISSED); bvh.stats().depth + 1],
+        node: smallvec::smallvec![0; depth],
+        t_near: smallvec::smallvec![V::splat(MISSED); depth],
     };
-    let mut group_stack = Vec::new();
-    let mut packets: Vec<Packet<V>> = Vec::with_capacity(frustum::GROUP);
+    let mut group_stack = frustum::GroupStack::new();
+    let mut packets: SmallVec<[Packet<V>; frustum::GROUP]> = SmallVec::new();
     let group = V::N * frustum::GROUP;
     for (g, ((rg, ag), hg)) in rays
         .chunks(group)
@@ -798,7 +802,7 @@ fn run<V: Lanes, const ANY_HIT: bool>(
         .enumerate()
     {
         packets.clear();
-        let mut queries = Vec::with_capacity(frustum::GROUP);
+        let mut queries: SmallVec<[Query<'_>; frustum::GROUP]> = SmallVec::new();
         for (c, ((r, a), h)) in rg
             .chunks(V::N)
             .zip(ag.chunks(V::N))
@@ -848,8 +852,8 @@ fn run<V: Lanes, const ANY_HIT: bool>(
 /// The traversal stack: nodes and each lane's entry distance (`MISSED` for lanes that missed
 /// it), allocated once per batch.
 struct Stack<V> {
-    node: Vec<u32>,
-    t_near: Vec<V>,
+    node: SmallVec<[u32; 64]>,
+    t_near: SmallVec<[V; 64]>,
 }
 
 #[inline(always)]

@@ -166,6 +166,10 @@ fn group_t_hi<V: Lanes>(ps: &[Packet<V>]) -> f32 {
     reduce(m, m).1
 }
 
+/// The group walk's stack of (node, the group's entry distance): on the call's own stack
+/// frame up to 64 entries (a batch of 256 rays allocated it anew before).
+pub(super) type GroupStack = smallvec::SmallVec<[(u32, f32); 64]>;
+
 /// Traces the packets `ps` (with their queries `qs`) through `bvh` under one interval test.
 #[inline(always)]
 pub(super) fn traverse<V: Lanes, const ANY_HIT: bool>(
@@ -173,7 +177,7 @@ pub(super) fn traverse<V: Lanes, const ANY_HIT: bool>(
     f: &Frustum,
     ps: &mut [Packet<V>],
     qs: &mut [Query<'_>],
-    stack: &mut Vec<(u32, f32)>,
+    stack: &mut GroupStack,
 ) {
     #[cfg(test)]
     super::GROUPED.with(|g| g.set(g.get() + ps.len()));
