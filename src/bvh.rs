@@ -462,7 +462,8 @@ impl Bvh {
     }
 
     /// [`Bvh::intersect`] for each ray, in packets of consecutive rays unless the traversal
-    /// is [`Traversal::Scalar`]: the hits are the same bit for bit.
+    /// is [`Traversal::Scalar`]: the hits are the same bit for bit. Every element of `hits`
+    /// is written (a miss as [`Hit::MISS`]), whatever it held.
     pub fn intersect_batch(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
         assert_eq!(rays.len(), after.len());
         assert_eq!(rays.len(), hits.len());

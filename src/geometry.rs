@@ -118,6 +118,9 @@ impl Geometry {
     /// [`Geometry::intersect`] for each ray (same results).
     pub fn intersect_batch(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
         self.bvh.intersect_batch(rays, after, hits);
+        if self.analytic.is_empty() {
+            return;
+        }
         let first = self.triangles.len() as u32;
         for ((ray, &a), best) in rays.iter().zip(after).zip(hits.iter_mut()) {
             for (j, shape) in self.analytic.iter().enumerate() {
@@ -140,6 +143,9 @@ impl Geometry {
     /// [`Geometry::occluded`] for each ray (same results).
     pub fn occluded_batch(&self, rays: &[Ray], after: &[HitKey], out: &mut [bool]) {
         self.bvh.occluded_batch(rays, after, out);
+        if self.analytic.is_empty() {
+            return;
+        }
         let first = self.triangles.len() as u32;
         for ((ray, &a), o) in rays.iter().zip(after).zip(out.iter_mut()) {
             if !*o {

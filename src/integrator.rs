@@ -136,11 +136,13 @@ impl Tracer {
                 (&self.layer_rays, &self.layer_keys)
             };
             let m = layer_rays.len();
-            self.hits.clear();
-            self.hits.resize(m, Hit::MISS);
+            // Grown, never cleared: `intersect_batch` writes every hit it is given.
+            if self.hits.len() < m {
+                self.hits.resize(m, Hit::MISS);
+            }
             scene
                 .geometry
-                .intersect_batch(layer_rays, layer_keys, &mut self.hits);
+                .intersect_batch(layer_rays, layer_keys, &mut self.hits[..m]);
             if first {
                 counters.camera_rays += m as u64;
             } else {

@@ -570,9 +570,12 @@ impl<V: Lanes> Packet<V> {
     #[inline(always)]
     fn slab_terms(&self, b: &Aabb) -> (V, V) {
         let o = [self.ox, self.oy, self.oz];
-        let (near, far) = slab_terms(b, o, [self.ix, self.iy, self.iz], [
-            self.neg_x, self.neg_y, self.neg_z,
-        ]);
+        let (near, far) = slab_terms(
+            b,
+            o,
+            [self.ix, self.iy, self.iz],
+            [self.neg_x, self.neg_y, self.neg_z],
+        );
         fold(self.t_lo, self.t_hi, near, far)
     }
 

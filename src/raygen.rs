@@ -58,6 +58,12 @@ pub struct RayGen {
     half_height: f64,
     /// The grid side `n as f64` of the grid and jittered samplers (1 for the others, unused).
     n: f64,
+    /// `1 / width` and `1 / height` when both are powers of two, else None. Then `a / width`
+    /// and `a * (1 / width)` are the same number: the reciprocal is exact, the product of a
+    /// power of two is exact (`a`, twice a pixel coordinate plus its offset, is 0 or far above
+    /// the subnormals), and a correctly
+    /// rounded quotient of an exact value is that value. The product is 8 times cheaper.
+    recip: Option<(f64, f64)>,
 }
 
 /// The pixel-independent lanes of one sample group (samples `s0..s0 + g` of each pixel), laid
@@ -97,6 +103,8 @@ impl RayGen {
             aspect: camera.aspect(),
             half_height: camera.half_height(),
             n: grid_side(spp).unwrap_or(1) as f64,
+            recip: (camera.width.is_power_of_two() && camera.height.is_power_of_two())
+                .then(|| (1.0 / camera.width as f64, 1.0 / camera.height as f64)),
         }
     }
 
@@ -192,14 +200,18 @@ impl RayGen {
                 px.fill(x);
                 py.fill(y);
             }
-            self.run::<HASH, STRATA, ORTHO>(group, &px, &py, rays);
+            if self.recip.is_some() {
+                self.run::<HASH, STRATA, ORTHO, true>(group, &px, &py, rays);
+            } else {
+                self.run::<HASH, STRATA, ORTHO, false>(group, &px, &py, rays);
+            }
         }
     }
 
     /// The rays of the first `rays.len()` lanes, each as `SamplerKind::offset` and then
     /// `Camera::ray` compute it (see the module doc), in one loop with a run-time trip count.
     #[inline(always)]
-    fn run<const HASH: bool, const STRATA: bool, const ORTHO: bool>(
+    fn run<const HASH: bool, const STRATA: bool, const ORTHO: bool, const RECIP: bool>(
         &self,
         group: &Group,
         px: &[u32; RUN],
@@ -227,8 +239,12 @@ impl RayGen {
             let x = px as f64 + ox;
             let y = py as f64 + oy;
             // Camera::ray.
-            let ndc_x = 2.0 * x / self.width - 1.0;
-            let ndc_y = 1.0 - 2.0 * y / self.height;
+            let (ndc_x, ndc_y) = if RECIP {
+                let (rx, ry) = self.recip.unwrap_or((1.0, 1.0));
+                (2.0 * x * rx - 1.0, 1.0 - 2.0 * y * ry)
+            } else {
+                (2.0 * x / self.width - 1.0, 1.0 - 2.0 * y / self.height)
+            };
             let sx = ndc_x * self.half_height * self.aspect;
             let sy = ndc_y * self.half_height;
             let [e, u, v, w] = [self.eye, self.u, self.v, self.w];

@@ -13,8 +13,10 @@ use refshade::sampler::{SamplerKind, uniform_stream};
 /// samples after 16) where the sampler allows them.
 const SPPS: [u32; 6] = [1, 4, 5, 16, 20, 64];
 
-/// Image sizes: 1 x 1, odd and non-square ones, and the headline 512 x 512.
-const SIZES: [(u32, u32); 5] = [(1, 1), (7, 5), (13, 1), (64, 48), (512, 512)];
+/// Image sizes: 1 x 1, odd and non-square ones, the headline 512 x 512 and a non-square
+/// power-of-two one (powers of two on both axes take raygen's reciprocal path; 64 x 48 has
+/// one power of two and takes the division).
+const SIZES: [(u32, u32); 6] = [(1, 1), (7, 5), (13, 1), (64, 48), (512, 512), (2048, 8)];
 
 const SEEDS: [u64; 3] = [0, 1, u64::MAX];
 
