@@ -20,6 +20,7 @@ use crate::ray::{Hit, HitKey, Ray};
 use crate::scene::{Scene, Settings};
 use crate::shade_lanes::{self, LANES, ShadingKernel, SurfaceLanes};
 use crate::shading::{self, BackFaces, ClampMode};
+use crate::shadow_lanes;
 use crate::surface::{Surface, surface};
 use glam::{DVec3, DVec4};
 
@@ -47,7 +48,7 @@ impl Counters {
 /// Shadow-ray origins move off the surface by this fraction of (1 + max |p|): 64 ulps of f32
 /// (2^-18 vs 2^-24), so the f32 traversal of the ray cannot find the surface it leaves
 /// (hard-cases A5; Mitsuba scales its offset the same way, with a larger 1500 ulps).
-const SHADOW_OFFSET: f64 = 1.0 / (1u64 << 18) as f64;
+pub(crate) const SHADOW_OFFSET: f64 = 1.0 / (1u64 << 18) as f64;
 
 /// Per-ray state while a batch is traced.
 #[derive(Clone, Copy)]
@@ -252,17 +253,15 @@ impl Tracer {
                 }
             }
             for (c, sl) in self.pending_lanes.iter().enumerate() {
-                for k in 0..sl.len {
-                    // A culled lane is passed through, never shaded.
-                    if cull && !sl.front.get(k) {
-                        continue;
-                    }
-                    let n = shade_lanes::lit_normal(scene, sl, k);
-                    if let Some(ray) = shadow_ray(sl.p.lane(k), sl.ng.lane(k), light, Some(n)) {
-                        let row = self.pending.len() + c * LANES + k;
-                        self.shadow_rays.push(ray);
-                        self.shadow_slots.push((row * n_lights + l) as u32);
-                    }
+                // A culled lane is passed through, never shaded: it casts no ray.
+                let rays = shadow_lanes::shadow_rays(scene.shading_kernel, scene, sl, light, cull);
+                let mut todo = rays.cast;
+                while todo != 0 {
+                    let k = todo.trailing_zeros() as usize;
+                    todo &= todo - 1;
+                    let row = self.pending.len() + c * LANES + k;
+                    self.shadow_rays.push(rays.ray(k));
+                    self.shadow_slots.push((row * n_lights + l) as u32);
                 }
             }
         }

@@ -24,7 +24,8 @@
 //!   -> lighting model         lighting.rs     OpenGL 2.1 section 2.14.1, in f64
 //!   -> 16 hits at once        shade_lanes.rs  surface + shading + lighting over f64 lanes
 //!                                             (wide.rs), bit-identical to the three above
-//!   -> compositing, shadows   integrator.rs   front-to-back through translucent surfaces
+//!   -> compositing, shadows   integrator.rs   front-to-back through translucent surfaces;
+//!                             shadow_lanes.rs 16 shadow rays at once, bit-identical
 //!   -> film                   film.rs         box filter, f64 sums in sample order
 //!   -> image files            output.rs       EXR float32 linear / PNG 8-bit sRGB
 //! ```
@@ -71,6 +72,7 @@ pub mod scene;
 pub mod scene_file;
 pub mod shade_lanes;
 pub mod shading;
+pub mod shadow_lanes;
 pub mod shapes;
 pub mod surface;
 pub mod teapot;

@@ -208,9 +208,11 @@ fn unavailable_kernel_falls_back_to_the_portable_lanes() {
 /// Lanes against the scalar records and colours in f64 (the images above store f32, which
 /// hides a 1-ulp change in many pixels): every hit of a grid of rays through each scene of
 /// `dirs`, in chunks as the integrator sends them, with shadow factors that differ per light.
-fn check_hits(scene: &mut Scene, what: &str) -> usize {
-    use refshade::ray::HitKey;
+fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
+    use refshade::integrator::shadow_ray;
+    use refshade::ray::{HitKey, Ray};
     use refshade::shading;
+    use refshade::shadow_lanes;
     use refshade::surface::surface;
     let cam = scene.camera.clone();
     let mut rays = Vec::new();
@@ -258,6 +260,33 @@ fn check_hits(scene: &mut Scene, what: &str) -> usize {
                     c.to_array().map(f64::to_bits) == colors[lane].to_array().map(f64::to_bits);
                 assert!(same, "{ctx}: colour {} vs scalar {c}", colors[lane]);
             }
+            // The shadow rays of the lanes (src/shadow_lanes.rs) against `shadow_ray`.
+            let cull = scene.settings.back_faces == refshade::shading::BackFaces::Cull;
+            for light in &scene.lights {
+                let got = shadow_lanes::shadow_rays(k, scene, &sl, light, cull);
+                for (lane, &(r, hit)) in chunk.iter().enumerate() {
+                    let s = surface(scene, &rays[r as usize], &hit);
+                    let want = if cull && !s.front {
+                        None
+                    } else {
+                        shadow_ray(s.p, s.ng, light, shading::lit_normal(scene, &s))
+                    };
+                    let got = (got.cast >> lane & 1 != 0).then(|| got.ray(lane));
+                    let b = |r: Option<Ray>| {
+                        r.map(|r| {
+                            [r.origin, r.dir]
+                                .map(|v| v.to_array().map(f64::to_bits))
+                                .concat()
+                                .into_iter()
+                                .chain([r.t_max.to_bits()])
+                                .collect::<Vec<_>>()
+                        })
+                    };
+                    let ctx = format!("{what}, {}, ray {r}", k.name());
+                    assert_eq!(b(got), b(want), "{ctx}: shadow ray {got:?} vs {want:?}");
+                    *shadow_rays += want.is_some() as usize;
+                }
+            }
         }
     }
     hits.len()
@@ -265,12 +294,13 @@ fn check_hits(scene: &mut Scene, what: &str) -> usize {
 
 #[test]
 fn every_hit_rounds_as_the_scalar_path() {
-    let mut total = 0;
+    let (mut total, mut shadow_rays) = (0, 0);
     for dir in ["scenes", "tests/mitsuba/scenes", "tests/opengl/scenes"] {
         for e in std::fs::read_dir(dir).unwrap() {
             let p = e.unwrap().path();
             if p.extension().is_some_and(|x| x == "toml") {
-                total += check_hits(&mut small(&p), &p.display().to_string());
+                let what = p.display().to_string();
+                total += check_hits(&mut small(&p), &what, &mut shadow_rays);
             }
         }
     }
@@ -280,9 +310,14 @@ fn every_hit_rounds_as_the_scalar_path() {
                 .replace("BACK", back)
                 .replace("SPEC", spec)
                 .replace("CLAMP", "lit");
-            total += check_hits(&mut common::scene(&text), &format!("stress {back} {spec}"));
+            let what = format!("stress {back} {spec}");
+            total += check_hits(&mut common::scene(&text), &what, &mut shadow_rays);
         }
     }
     // 47,181 when written (session 3).
     assert!(total > 40_000, "only {total} hits compared");
+    assert!(
+        shadow_rays > 40_000,
+        "only {shadow_rays} shadow rays compared"
+    );
 }
