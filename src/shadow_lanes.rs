@@ -81,7 +81,7 @@ fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLan
     for k in 0..s.len {
         let obj = &scene.objects[s.object[k] as usize];
         faceted.set(k, obj.shading == ShadingMode::Faceted);
-        if !(cull && !s.front.get(k)) {
+        if !cull || s.front.get(k) {
             present |= 1 << k;
         }
     }
