@@ -334,12 +334,6 @@ impl<V: Lanes> Packet<V> {
         debug_assert!(rays.len() == best.len());
         // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
         let [ox, oy, oz, dx, dy, dz] = V::load_rays(rays);
-        for (r, b) in rays.iter().zip(best.iter_mut()) {
-            *b = Hit {
-                t: r.t_max,
-                ..Hit::MISS
-            };
-        }
         let (t_lo, t_hi) = Self::bounds(rays, after);
         let (zero, inf) = (V::splat(0.0), V::splat(f32::INFINITY));
 
@@ -372,10 +366,14 @@ impl<V: Lanes> Packet<V> {
         let pending = pending & near.le(far).bits();
         let t_hi = V::select(V::mask(pending), t_hi, V::splat(f32::NEG_INFINITY));
         if pending == 0 {
-            for b in best.iter_mut() {
-                *b = Hit::MISS;
-            }
+            best.fill(Hit::MISS);
             return None;
+        }
+        for (r, b) in rays.iter().zip(best.iter_mut()) {
+            *b = Hit {
+                t: r.t_max,
+                ..Hit::MISS
+            };
         }
 
         // TriRay::new: kz = argmax |d| (ties to the later axis), kx, ky the next two,
@@ -510,30 +508,31 @@ impl<V: Lanes> Packet<V> {
         (V::load(&lo), V::load(&hi))
     }
 
-    /// Whether the valid lanes point roughly the same way (see [`COHERENT_COS`]).
+    /// Whether the valid lanes point roughly the same way (see [`COHERENT_COS`]): the cosine
+    /// of every lane's direction to the sum of the directions (`mean_dir`) is at least
+    /// `COHERENT_COS`, tested squared (`d.m >= 0` and `(d.m)^2 >= cos^2 |d|^2 |m|^2`) so that
+    /// no square root or division is needed. Only the speed depends on it (an incoherent
+    /// packet is traced ray by ray, with the same hits).
     #[inline(always)]
     fn coherent(&self) -> bool {
         #[cfg(test)]
         if FORCE_PACKETS.with(|f| f.get()) {
             return true;
         }
-        let (dx, dy, dz) = (self.dx, self.dy, self.dz);
-        let zero = V::splat(0.0);
-        let len = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz)).sqrt();
-        let on = V::mask(self.pending).and(len.gt(zero));
-        let s = V::select(on, V::splat(1.0).div(len), zero);
-        let (ux, uy, uz) = (dx.mul(s), dy.mul(s), dz.mul(s));
-        let m = Vec3::new(ux.sum(), uy.sum(), uz.sum());
-        let len = m.length();
-        if len.is_nan() || len <= 0.0 {
+        let m = self.mean_dir;
+        let m2 = m.length_squared();
+        if m2.is_nan() || m2 <= 0.0 {
             return true;
         }
-        let m = m / len;
-        let c = ux
+        let (dx, dy, dz) = (self.dx, self.dy, self.dz);
+        let dm = dx
             .mul(V::splat(m.x))
-            .add(uy.mul(V::splat(m.y)))
-            .add(uz.mul(V::splat(m.z)));
-        on.and(c.lt(V::splat(COHERENT_COS))).bits() == 0
+            .add(dy.mul(V::splat(m.y)))
+            .add(dz.mul(V::splat(m.z)));
+        let d2 = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz));
+        let bound = d2.mul(V::splat(COHERENT_COS * COHERENT_COS * m2));
+        let spread = dm.lt(V::splat(0.0)).or(dm.mul(dm).lt(bound));
+        V::mask(self.pending).and(spread).bits() == 0
     }
 
     /// The conservative slab test of the `live` lanes against `b`, with [`QueryRay::slab`]'s

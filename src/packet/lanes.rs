@@ -55,7 +55,6 @@ pub(crate) trait Lanes: Copy {
     fn sub(self, o: Self) -> Self;
     fn mul(self, o: Self) -> Self;
     fn div(self, o: Self) -> Self;
-    fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     /// `if self > o { self } else { o }`.
     fn max(self, o: Self) -> Self;
@@ -175,10 +174,6 @@ impl Lanes for Portable8 {
     #[inline(always)]
     fn div(self, o: Self) -> Self {
         self.map2(o, |a, b| a / b)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        Portable8(self.0.map(f32::sqrt))
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -319,10 +314,6 @@ mod x86 {
             Avx2x8(unsafe { _mm256_div_ps(self.0, o.0) })
         }
         #[inline(always)]
-        fn sqrt(self) -> Self {
-            Avx2x8(unsafe { _mm256_sqrt_ps(self.0) })
-        }
-        #[inline(always)]
         fn abs(self) -> Self {
             Avx2x8(unsafe {
                 _mm256_and_ps(self.0, _mm256_castsi256_ps(_mm256_set1_epi32(!(1 << 31))))
@@ -440,10 +431,6 @@ mod x86 {
         #[inline(always)]
         fn div(self, o: Self) -> Self {
             Avx512x16(unsafe { _mm512_div_ps(self.0, o.0) })
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            Avx512x16(unsafe { _mm512_sqrt_ps(self.0) })
         }
         #[inline(always)]
         fn abs(self) -> Self {
