@@ -292,7 +292,13 @@ impl V3 {
     #[inline(always)]
     pub fn try_normalize(self) -> (V3, M) {
         let rcp = F::splat(1.0) / self.length();
-        let ok = rcp.cmp(F::splat(0.0), |r, _| r.is_finite() && r > 0.0);
+        // glam's `rcp.is_finite() && rcp > 0.0` as two compares: 0 < r <= MAX is false for
+        // NaN and both infinities, so it is the same test. LLVM turns `is_finite` (and a
+        // compare with infinity) into a class test that AVX-512 code took lane by lane
+        // through integer registers; a compare with MAX stays a vector compare.
+        let ok = rcp
+            .gt(F::splat(0.0))
+            .and(rcp.cmp(F::splat(f64::MAX), |r, m| r <= m));
         (rcp * self, ok)
     }
 
@@ -372,6 +378,30 @@ mod tests {
                     assert_eq!(vb(nrm.lane(i)), vb(n));
                 }
             }
+        }
+    }
+
+    /// The edges of `try_normalize`'s test: a length whose reciprocal overflows or vanishes,
+    /// infinite and NaN components, subnormal and tiny ones.
+    #[test]
+    fn try_normalize_exists_where_glams_does() {
+        let edges = [
+            DVec3::ZERO,
+            DVec3::new(1e-310, 0.0, 0.0),
+            DVec3::new(1e-160, 0.0, 0.0),
+            DVec3::new(3e-155, -2e-155, 1e-155),
+            DVec3::new(1e154, 1e154, 1e154),
+            DVec3::new(1e200, 0.0, 0.0),
+            DVec3::new(f64::INFINITY, 0.0, 0.0),
+            DVec3::new(f64::NAN, 1.0, 0.0),
+            DVec3::new(-0.0, -0.0, -1e-300),
+            DVec3::new(f64::MAX, 0.0, 0.0),
+            DVec3::new(f64::MIN_POSITIVE, 0.0, 0.0),
+            DVec3::new(1.0, 2.0, 3.0),
+        ];
+        let (_, ok) = lanes(&edges).try_normalize();
+        for (i, v) in edges.iter().enumerate() {
+            assert_eq!(ok.get(i), v.try_normalize().is_some(), "{v}");
         }
     }
 
