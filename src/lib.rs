@@ -50,6 +50,7 @@ pub mod debug_pixel;
 pub mod error;
 pub mod export;
 pub mod film;
+mod gather;
 pub mod geometry;
 pub mod integrator;
 pub mod isa;

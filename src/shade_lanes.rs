@@ -13,6 +13,7 @@
 //! Flat and Gouraud shading (which light the corners) and analytic shapes stay scalar: the
 //! integrator sends only [`eligible`] hits here.
 
+use crate::gather::{Gather, Loops};
 use crate::isa::Isa;
 use crate::light::{Attenuation, Light};
 use crate::lighting::SpecularModel;
@@ -143,7 +144,7 @@ pub fn refine(
         ShadingKernel::Avx512 => unsafe { x86::refine_avx512(scene, rays, hits, items) },
         #[cfg(target_arch = "x86_64")]
         ShadingKernel::Avx2 => unsafe { x86::refine_avx2(scene, rays, hits, items) },
-        _ => refine_lanes(scene, rays, hits, items),
+        _ => refine_lanes(Loops, scene, rays, hits, items),
     }
 }
 
@@ -169,6 +170,7 @@ pub fn shade(
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::*;
+    use crate::gather::x86::Avx512;
 
     #[target_feature(enable = "avx2")]
     pub(super) fn refine_avx2(
@@ -177,7 +179,7 @@ mod x86 {
         hits: &[Hit],
         items: &[(u32, u32)],
     ) -> SurfaceLanes {
-        refine_lanes(scene, rays, hits, items)
+        refine_lanes(Loops, scene, rays, hits, items)
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
@@ -187,7 +189,9 @@ mod x86 {
         hits: &[Hit],
         items: &[(u32, u32)],
     ) -> SurfaceLanes {
-        refine_lanes(scene, rays, hits, items)
+        // SAFETY: this function has AVX-512 F and DQ, and its callers check the CPU does.
+        let g = unsafe { Avx512::new() };
+        refine_lanes(g, scene, rays, hits, items)
     }
 
     #[target_feature(enable = "avx2")]
@@ -201,39 +205,93 @@ mod x86 {
     }
 }
 
-/// `surface::triangle_surface` over lanes.
+/// What refinement reads of sixteen lanes: each lane's triangle corners (the f32 positions
+/// widened to f64, exactly), vertex normals, ray and f32 barycentrics. Padding lanes repeat
+/// the last item.
+struct Gathered {
+    p: [V3; 3],
+    n: [V3; 3],
+    /// Lanes whose mesh has vertex normals (the others light with the face normal), and
+    /// whether that is every lane.
+    has_normals: M,
+    all_normals: bool,
+    o: V3,
+    d: V3,
+    u: F,
+    v: F,
+    ray: [u32; N],
+    object: [u32; N],
+}
+
+/// Gathers the lanes of `items` (see [`refine`]).
 #[inline(always)]
-fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[Hit], items: &[(u32, u32)]) -> SurfaceLanes {
-    let zero = V3::splat(DVec3::ZERO);
-    let (mut p0, mut p1, mut p2) = (zero, zero, zero);
-    let (mut n0, mut n1, mut n2) = (zero, zero, zero);
-    let (mut o, mut d) = (zero, zero);
-    let (mut t32, mut u32_, mut v32) = (F::splat(0.0), F::splat(0.0), F::splat(0.0));
-    let mut has_normals = M::splat(false);
-    let mut ray = [0; N];
-    let mut object = [0; N];
-    // Gather each lane's triangle and ray; padding lanes repeat lane 0.
+fn gather<G: Gather>(
+    g: G,
+    scene: &Scene,
+    rays: &[Ray],
+    hits: &[Hit],
+    items: &[(u32, u32)],
+) -> Gathered {
     let mesh_of = |obj: u32| match &scene.objects[obj as usize].body {
         Body::Mesh { mesh, first_prim } => (mesh, *first_prim),
         Body::Analytic { .. } => unreachable!("shade_lanes::refine takes mesh hits only"),
     };
-    // Consecutive lanes mostly hit one object: look its mesh up once per run.
-    let mut last = hits[items[0].1 as usize].prim;
-    let mut last_obj = scene.object_of(last);
-    let (mut mesh, mut first_prim) = mesh_of(last_obj);
+    let (ray, j) = g.items(items);
+    let (prim, u, v) = g.hits(hits, &j);
+    let (o, d) = g.rays(rays, &ray);
+
+    // Usually every lane hits one mesh: an object's triangles are the primitives
+    // first_prim..first_prim + count (`scene::load`), so a range test finds that.
+    let obj0 = scene.object_of(prim[0]);
+    let (mesh, first_prim) = mesh_of(obj0);
+    let mut face = [0; N];
+    let mut one_mesh = true;
     for k in 0..N {
-        let (i, j) = items[k.min(items.len() - 1)];
-        let hit = hits[j as usize];
-        if hit.prim != last {
-            last = hit.prim;
-            let obj = scene.object_of(hit.prim);
-            if obj != last_obj {
-                last_obj = obj;
-                (mesh, first_prim) = mesh_of(obj);
-            }
+        face[k] = prim[k].wrapping_sub(first_prim);
+        one_mesh &= (face[k] as usize) < mesh.triangle_count();
+    }
+    if one_mesh {
+        debug_assert!(prim.iter().all(|&p| scene.object_of(p) == obj0));
+        // No `array::map`: a closure does not inherit the entry point's features.
+        let [a, b, c] = g.triangles(&mesh.indices, &face);
+        let t = &mesh.positions;
+        let p = [g.vec3s(t, &a), g.vec3s(t, &b), g.vec3s(t, &c)];
+        let (n, all_normals) = if mesh.has_normals() {
+            let [a, b, c] = g.triangles(&mesh.normal_indices, &face);
+            let t = &mesh.normals;
+            ([g.vec3s(t, &a), g.vec3s(t, &b), g.vec3s(t, &c)], true)
+        } else {
+            ([V3::splat(DVec3::ZERO); 3], false)
+        };
+        return Gathered {
+            p,
+            n,
+            has_normals: M::splat(all_normals),
+            all_normals,
+            o,
+            d,
+            u,
+            v,
+            ray,
+            object: [obj0; N],
+        };
+    }
+
+    // Several objects: look each lane's mesh up, once per run of one object.
+    let zero = V3::splat(DVec3::ZERO);
+    let (mut p0, mut p1, mut p2) = (zero, zero, zero);
+    let (mut n0, mut n1, mut n2) = (zero, zero, zero);
+    let mut has_normals = M::splat(false);
+    let mut object = [0; N];
+    let mut last_obj = obj0;
+    let (mut mesh, mut first_prim) = (mesh, first_prim);
+    for k in 0..N {
+        let obj = scene.object_of(prim[k]);
+        if obj != last_obj {
+            last_obj = obj;
+            (mesh, first_prim) = mesh_of(obj);
         }
-        let obj = last_obj;
-        let f = (hit.prim - first_prim) as usize;
+        let f = (prim[k] - first_prim) as usize;
         let c = mesh.corners(f);
         p0.set(k, c[0].as_dvec3());
         p1.set(k, c[1].as_dvec3());
@@ -245,13 +303,34 @@ fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[Hit], items: &[(u32, u32)])
             n2.set(k, mesh.normals[c as usize].as_dvec3());
             has_normals.set(k, true);
         }
-        let r = &rays[i as usize];
-        o.set(k, r.origin);
-        d.set(k, r.dir);
-        (t32.0[k], u32_.0[k], v32.0[k]) = (hit.t, hit.u as f64, hit.v as f64);
-        ray[k] = i;
         object[k] = obj;
     }
+    Gathered {
+        p: [p0, p1, p2],
+        n: [n0, n1, n2],
+        has_normals,
+        all_normals: has_normals.0.iter().all(|&m| m != 0),
+        o,
+        d,
+        u,
+        v,
+        ray,
+        object,
+    }
+}
+
+/// `surface::triangle_surface` over lanes.
+#[inline(always)]
+fn refine_lanes<G: Gather>(
+    gat: G,
+    scene: &Scene,
+    rays: &[Ray],
+    hits: &[Hit],
+    items: &[(u32, u32)],
+) -> SurfaceLanes {
+    let g = gather(gat, scene, rays, hits, items);
+    let [p0, p1, p2] = g.p;
+    let (o, d) = (g.o, g.d);
     let one = F::splat(1.0);
     let zero_f = F::splat(0.0);
 
@@ -267,22 +346,30 @@ fn refine_lanes(scene: &Scene, rays: &[Ray], hits: &[Hit], items: &[(u32, u32)])
     let w1 = q.cross(e2).dot(nc) / nc2;
     let w2 = e1.cross(q).dot(nc) / nc2;
     // Parallel in f64 although the f32 test hit it: the f32 weights.
-    let w1 = F::select(solved, w1, u32_);
-    let w2 = F::select(solved, w2, v32);
+    let w1 = F::select(solved, w1, g.u);
+    let w2 = F::select(solved, w2, g.v);
     let bary = clamp_bary(V3::new((one - w1) - w2, w1, w2));
 
     let pos = (bary.x * p0 + bary.y * p1) + bary.z * p2;
     let (ng, ng_ok) = nc.try_normalize();
     let ng = V3::select(ng_ok, ng, V3::splat(DVec3::Z));
-    let n0 = V3::select(has_normals, n0, ng);
-    let n1 = V3::select(has_normals, n1, ng);
-    let n2 = V3::select(has_normals, n2, ng);
+    let [n0, n1, n2] = if g.all_normals {
+        g.n
+    } else {
+        let [n0, n1, n2] = g.n;
+        let m = g.has_normals;
+        [
+            V3::select(m, n0, ng),
+            V3::select(m, n1, ng),
+            V3::select(m, n2, ng),
+        ]
+    };
     let (ns, ns_ok) = ((bary.x * n0 + bary.y * n1) + bary.z * n2).try_normalize();
     let ns = V3::select(ns_ok, ns, ng);
     SurfaceLanes {
         len: items.len(),
-        ray,
-        object,
+        ray: g.ray,
+        object: g.object,
         p: pos,
         ng,
         ns,
