@@ -471,43 +471,87 @@ fn toward(position: DVec3, p: V3) -> (V3, F, M) {
     )
 }
 
+/// The material of each lane: the one lighting the side of the object it shows.
+#[derive(Clone, Copy)]
+struct MaterialLanes {
+    em: V3,
+    ka: V3,
+    kd: V3,
+    ks: V3,
+    shininess: F,
+    alpha: F,
+    faceted: M,
+}
+
 /// `shading::fragment` for Phong and faceted shading (with `lighting::shade` inlined) over
 /// lanes.
 #[inline(always)]
 fn shade_lanes(scene: &Scene, s: &SurfaceLanes, visibility: Option<&[f64]>) -> [DVec4; N] {
-    let settings = &scene.settings;
-    let zero = V3::splat(DVec3::ZERO);
-    let (mut em, mut ka, mut kd, mut ks) = (zero, zero, zero, zero);
-    let (mut shininess, mut alpha) = (F::splat(0.0), F::splat(0.0));
-    let mut faceted = M::splat(false);
     let material = |k: usize| {
         let obj = &scene.objects[s.object[k] as usize];
         let m = &scene.materials[scene.material_for(obj, s.front.get(k))];
         (m, obj.shading == ShadingMode::Faceted)
     };
-    // Usually every lane shows one side of one object: one material, broadcast.
+    // Usually every lane shows one side of one object: one material, broadcast. The lighting
+    // is written out twice, so the usual case reads it as constants (and `pow` sees one
+    // exponent) and the other gathers it lane by lane.
     let uniform = (1..N).all(|k| s.object[k] == s.object[0] && s.front.0[k] == s.front.0[0]);
     if uniform {
         let (m, f) = material(0);
-        em = V3::splat(m.emission.truncate());
-        ka = V3::splat(m.ambient.truncate());
-        kd = V3::splat(m.diffuse.truncate());
-        ks = V3::splat(m.specular.truncate());
-        shininess = F::splat(m.shininess);
-        alpha = F::splat(m.alpha());
-        faceted = M::splat(f);
+        let mat = MaterialLanes {
+            em: V3::splat(m.emission.truncate()),
+            ka: V3::splat(m.ambient.truncate()),
+            kd: V3::splat(m.diffuse.truncate()),
+            ks: V3::splat(m.specular.truncate()),
+            shininess: F::splat(m.shininess),
+            alpha: F::splat(m.alpha()),
+            faceted: M::splat(f),
+        };
+        light_lanes(scene, s, &mat, visibility)
     } else {
+        let zero = V3::splat(DVec3::ZERO);
+        let mut mat = MaterialLanes {
+            em: zero,
+            ka: zero,
+            kd: zero,
+            ks: zero,
+            shininess: F::splat(0.0),
+            alpha: F::splat(0.0),
+            faceted: M::splat(false),
+        };
         for k in 0..N {
             let (m, f) = material(k);
-            em.set(k, m.emission.truncate());
-            ka.set(k, m.ambient.truncate());
-            kd.set(k, m.diffuse.truncate());
-            ks.set(k, m.specular.truncate());
-            shininess.0[k] = m.shininess;
-            alpha.0[k] = m.alpha();
-            faceted.set(k, f);
+            mat.em.set(k, m.emission.truncate());
+            mat.ka.set(k, m.ambient.truncate());
+            mat.kd.set(k, m.diffuse.truncate());
+            mat.ks.set(k, m.specular.truncate());
+            mat.shininess.0[k] = m.shininess;
+            mat.alpha.0[k] = m.alpha();
+            mat.faceted.set(k, f);
         }
+        light_lanes(scene, s, &mat, visibility)
     }
+}
+
+/// The lighting model of [`shade_lanes`] with each lane's material.
+#[inline(always)]
+fn light_lanes(
+    scene: &Scene,
+    s: &SurfaceLanes,
+    mat: &MaterialLanes,
+    visibility: Option<&[f64]>,
+) -> [DVec4; N] {
+    let settings = &scene.settings;
+    let zero = V3::splat(DVec3::ZERO);
+    let MaterialLanes {
+        em,
+        ka,
+        kd,
+        ks,
+        shininess,
+        alpha,
+        faceted,
+    } = *mat;
     let zero_f = F::splat(0.0);
     let n = V3::select(faceted, s.ng, s.ns);
     let (v, v_ok) = (V3::splat(scene.camera.eye) - s.p).try_normalize();
