@@ -23,7 +23,8 @@
 //!   -> shading mode           shading.rs      flat / faceted / Gouraud / Phong, back faces
 //!   -> lighting model         lighting.rs     OpenGL 2.1 section 2.14.1, in f64
 //!   -> 16 hits at once        shade_lanes.rs  surface + shading + lighting over f64 lanes
-//!                                             (wide.rs), bit-identical to the three above
+//!                                             (wide.rs, loads: gather.rs), bit-identical
+//!                                             to the three above
 //!   -> compositing, shadows   integrator.rs   front-to-back through translucent surfaces
 //!   -> film                   film.rs         box filter, f64 sums in sample order
 //!   -> image files            output.rs       EXR float32 linear / PNG 8-bit sRGB

@@ -9,6 +9,10 @@
 //! square roots in f64. A scalar `divsd` issues once every 4 cycles; `vdivpd` on 8 lanes once
 //! every 16, so the lanes halve that floor and make the multiplies and adds around it nearly free
 //! (a 64-spp headline render spent 38 % of its time in these two steps, one hit at a time).
+//! Moving the data costs as much as the arithmetic: the inputs arrive by gathers
+//! (`gather.rs`), a chunk on one mesh looks the mesh up once, and a chunk of one material
+//! lights with it as constants. Those took the per-hit cost on sphere100k (AVX-512) from
+//! 35 to 20 ns for the records and from 22 to 15 ns for the colours (the `per_hit` bench).
 //!
 //! Flat and Gouraud shading (which light the corners) and analytic shapes stay scalar: the
 //! integrator sends only [`eligible`] hits here.
@@ -98,7 +102,7 @@ pub fn eligible(scene: &Scene, object: u32) -> bool {
 }
 
 /// The part of up to sixteen surface records that shading reads, one lane per hit (lanes past
-/// `len` repeat lane 0 and are never read).
+/// `len` repeat the last item and are never read).
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceLanes {
     pub len: usize,
