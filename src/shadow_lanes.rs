@@ -76,15 +76,23 @@ fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLan
     let zero = F::splat(0.0);
     // The lit normal (`shade_lanes::lit_normal`): the face normal for faceted objects, the
     // interpolated one otherwise, flipped on back faces of two-sided lighting.
-    let mut faceted = M::splat(false);
-    let mut present = 0u32;
-    for k in 0..s.len {
-        let obj = &scene.objects[s.object[k] as usize];
-        faceted.set(k, obj.shading == ShadingMode::Faceted);
-        if !cull || s.front.get(k) {
-            present |= 1 << k;
+    let faceted_of = |k: usize| scene.objects[s.object[k] as usize].shading == ShadingMode::Faceted;
+    // Usually every lane is on one object: one lookup.
+    let faceted = if s.object.iter().all(|&o| o == s.object[0]) {
+        M::splat(faceted_of(0))
+    } else {
+        let mut m = M::splat(false);
+        for k in 0..N {
+            m.set(k, faceted_of(k));
         }
-    }
+        m
+    };
+    let lanes = if s.len >= 32 {
+        u32::MAX
+    } else {
+        (1 << s.len) - 1
+    };
+    let present = if cull { s.front.bits() & lanes } else { lanes };
     let n = V3::select(faceted, s.ng, s.ns);
     let flip = s
         .front
@@ -115,16 +123,14 @@ fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLan
     let m = ax.gt_or(ay).gt_or(az);
     let scale = (side * F::splat(SHADOW_OFFSET)) * (F::splat(1.0) + m);
     let origin = p + V3::new(scale * s.ng.x, scale * s.ng.y, scale * s.ng.z);
-    let finite = dist.cmp(zero, |d, _| d.is_finite());
+    // `dist.is_finite()`: a distance is at least 0, infinite or NaN, so `< inf` is the same
+    // test, and a vector compare (LLVM's `is_finite` ran lane by lane in integer registers).
+    let finite = dist.lt(F::splat(f64::INFINITY));
     let target = p + V3::new(l.x * dist, l.y * dist, l.z * dist);
     let dir = V3::select(finite, target - origin, l);
     let t_max = F::select(finite, F::splat(1.0), F::splat(f64::INFINITY));
-    let mut bits = 0u32;
-    for k in 0..N {
-        bits |= (cast.get(k) as u32) << k;
-    }
     ShadowLanes {
-        cast: bits & present,
+        cast: cast.bits() & present,
         origin,
         dir,
         t_max,

@@ -200,6 +200,16 @@ impl M {
     pub fn any(self) -> bool {
         self.0.iter().fold(0, |a, &b| a | b) != 0
     }
+
+    /// Bit `i` set where lane `i` is true.
+    #[inline(always)]
+    pub fn bits(self) -> u32 {
+        let mut b = 0;
+        for i in 0..N {
+            b |= ((self.0[i] != 0) as u32) << i;
+        }
+        b
+    }
 }
 
 impl Add for V3 {
