@@ -240,10 +240,8 @@ struct Packet<V: Lanes> {
     /// Culling bounds: `t_hi` is `-inf` for lanes without a query or (any hit) already done.
     t_lo: V,
     t_hi: V,
-    /// The f32 direction, for the coherence test.
-    dx: V,
-    dy: V,
-    dz: V,
+    /// Whether the valid lanes point roughly the same way (see [`Packet::spread`]).
+    coherent: bool,
     /// When every valid lane has the same direction signs: for each axis, the offsets (in
     /// f32s, into an [`Aabb`]) of the near and the far slab plane (Embree's `nearX`/`farX`).
     octant: Option<[usize; 6]>,
@@ -316,6 +314,27 @@ fn fold<V: Lanes>(t_lo: V, t_hi: V, near: [V; 3], far: [V; 3]) -> (V, V) {
     let t_far = fz.min(fy.min(fx.min(V::splat(f32::INFINITY))));
     let t_far = t_hi.min(t_far.mul(V::splat(FAR_SCALE)));
     (t_near, t_far)
+}
+
+/// Whether the `pending` lanes of directions `d` spread wider than [`COHERENT_COS`]: some
+/// lane's cosine to `m`, the sum of the directions, is below it. Tested squared
+/// (`d.m >= 0` and `(d.m)^2 >= cos^2 |d|^2 |m|^2`), so no square root or division is needed.
+/// Only the speed depends on it.
+#[inline(always)]
+fn spread<V: Lanes>(d: [V; 3], m: Vec3A, pending: u32) -> bool {
+    let m2 = m.length_squared();
+    if m2.is_nan() || m2 <= 0.0 {
+        return false;
+    }
+    let [dx, dy, dz] = d;
+    let dm = dx
+        .mul(V::splat(m.x))
+        .add(dy.mul(V::splat(m.y)))
+        .add(dz.mul(V::splat(m.z)));
+    let d2 = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz));
+    let bound = d2.mul(V::splat(COHERENT_COS * COHERENT_COS * m2));
+    let wide = dm.lt(V::splat(0.0)).or(dm.mul(dm).lt(bound));
+    V::mask(pending).and(wide).bits() != 0
 }
 
 impl<V: Lanes> Packet<V> {
@@ -455,6 +474,7 @@ impl<V: Lanes> Packet<V> {
             }
             _ => None,
         };
+        let mean_dir = Vec3A::new(sum(dx), sum(dy), sum(dz));
         Some(Packet {
             ox,
             oy,
@@ -476,11 +496,9 @@ impl<V: Lanes> Packet<V> {
             uniform,
             t_lo,
             t_hi,
-            dx,
-            dy,
-            dz,
+            coherent: !spread([dx, dy, dz], mean_dir, pending),
             octant,
-            mean_dir: Vec3A::new(sum(dx), sum(dy), sum(dz)),
+            mean_dir,
             pending,
         })
     }
@@ -508,31 +526,14 @@ impl<V: Lanes> Packet<V> {
         (V::load(&lo), V::load(&hi))
     }
 
-    /// Whether the valid lanes point roughly the same way (see [`COHERENT_COS`]): the cosine
-    /// of every lane's direction to the sum of the directions (`mean_dir`) is at least
-    /// `COHERENT_COS`, tested squared (`d.m >= 0` and `(d.m)^2 >= cos^2 |d|^2 |m|^2`) so that
-    /// no square root or division is needed. Only the speed depends on it (an incoherent
-    /// packet is traced ray by ray, with the same hits).
+    /// Whether the packet goes as a packet (else ray by ray, with the same hits).
     #[inline(always)]
     fn coherent(&self) -> bool {
         #[cfg(test)]
         if FORCE_PACKETS.with(|f| f.get()) {
             return true;
         }
-        let m = self.mean_dir;
-        let m2 = m.length_squared();
-        if m2.is_nan() || m2 <= 0.0 {
-            return true;
-        }
-        let (dx, dy, dz) = (self.dx, self.dy, self.dz);
-        let dm = dx
-            .mul(V::splat(m.x))
-            .add(dy.mul(V::splat(m.y)))
-            .add(dz.mul(V::splat(m.z)));
-        let d2 = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz));
-        let bound = d2.mul(V::splat(COHERENT_COS * COHERENT_COS * m2));
-        let spread = dm.lt(V::splat(0.0)).or(dm.mul(dm).lt(bound));
-        V::mask(self.pending).and(spread).bits() == 0
+        self.coherent
     }
 
     /// The conservative slab test of the `live` lanes against `b`, with [`QueryRay::slab`]'s
