@@ -63,10 +63,79 @@ impl PixelSum {
         }
     }
 
+    /// [`PixelSum::add`] of each of `cs`, in order: the same sums bit for bit, with one
+    /// finiteness test for all of them and the running sum in registers (per-sample `add`
+    /// stored and reloaded the sum, and glam's `is_finite` compiled to four integer tests and
+    /// branches). `c - c` is +0.0 in each finite component and NaN in the others (inf - inf,
+    /// NaN - NaN), so the sum of all `c - c` is +0.0 exactly when every sample is finite;
+    /// otherwise the samples are added one by one.
+    #[allow(clippy::eq_op)] // `c - c` is the test, on purpose.
+    pub fn add_all(&mut self, cs: &[DVec4]) {
+        let test = cs.iter().fold(DVec4::ZERO, |acc, &c| acc + (c - c));
+        if test == DVec4::ZERO {
+            let mut sum = self.sum;
+            for &c in cs {
+                sum += c;
+            }
+            self.sum = sum;
+            self.count += cs.len() as u32;
+        } else {
+            for &c in cs {
+                self.add(c);
+            }
+        }
+    }
+
     pub fn value(&self) -> [f32; 4] {
         if self.count == 0 {
             return [0.0; 4];
         }
         (self.sum / self.count as f64).as_vec4().to_array()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bits of a sum, so +0.0 and -0.0 differ.
+    fn bits(p: &PixelSum) -> ([u64; 4], u32, u32) {
+        (p.sum.to_array().map(f64::to_bits), p.count, p.discarded)
+    }
+
+    #[test]
+    fn add_all_equals_add_per_sample_bitwise() {
+        let special = [
+            0.0,
+            -0.0,
+            1e308,
+            -1e308,
+            1e-310,
+            f64::INFINITY,
+            f64::NAN,
+            0.1,
+        ];
+        let mut rng = crate::sampler::uniform_stream(3);
+        let mut value = || {
+            let r = rng();
+            if r < 0.5 {
+                special[(r * 16.0) as usize]
+            } else {
+                (r - 0.75) * 1e3
+            }
+        };
+        for len in 0..=16 {
+            for _ in 0..200 {
+                let cs: Vec<DVec4> = (0..len)
+                    .map(|_| DVec4::new(value(), value(), value(), value()))
+                    .collect();
+                let (mut one, mut all) = (PixelSum::default(), PixelSum::default());
+                for &c in &cs {
+                    one.add(c);
+                }
+                all.add_all(&cs);
+                assert_eq!(bits(&one), bits(&all), "{cs:?}");
+            }
+        }
     }
 }

@@ -220,9 +220,7 @@ fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
             tracer.trace_batch(scene, rays, out, &mut counters);
             let sums = &mut sums[c * chunk..c * chunk + pixels.len()];
             for (sum, cs) in sums.iter_mut().zip(out.chunks(g)) {
-                for &v in cs {
-                    sum.add(v);
-                }
+                sum.add_all(cs);
             }
         }
     }
