@@ -20,14 +20,20 @@
 //! 64-bit product from `vpmuludq`) or the build's baseline (SSE2 on x86-64) through
 //! `#[target_feature]` entry points, chosen at run time as the packet kernels are
 //! (`packet.rs`). Every function the entry points call is `#[inline(always)]`, so it is
-//! compiled with their features. The lane loop has a run-time trip count on purpose: LLVM
+//! compiled with their features. The lane loops have a run-time trip count on purpose: LLVM
 //! fully unrolls a fixed 8-lane loop first, and the center and grid loops then stayed scalar
 //! (`objdump`: `vdivsd`), while the loop vectoriser takes the run-time loop in every variant.
+//! The loops end in per-field arrays (SoA); only the last step, copying them into the `Ray`
+//! structs (AoS, 56 bytes each) with the fields every lane shares, has an AVX-512 version
+//! written with intrinsics (`x86::store_avx512`: seven whole-line stores per eight rays, two
+//! permutes each), where LLVM's own transpose needed more shuffles and reloaded its index
+//! vectors in every iteration.
 
 use crate::camera::{Camera, Projection};
 use crate::ray::Ray;
 use crate::sampler::{SamplerKind, grid_side, uniform2};
 use glam::DVec3;
+use std::mem::MaybeUninit;
 
 /// Most rays of one vectorised loop: `render.rs`'s batch, inputs and rays in L1.
 const RUN: usize = 256;
@@ -150,7 +156,7 @@ impl RayGen {
     pub fn generate(&self, group: &Group, pixels: &[(u32, u32)], out: &mut [Ray]) {
         assert_eq!(out.len(), pixels.len() * group.g);
         match self.kernel {
-            Kernel::Portable => self.generate_inline(group, pixels, out),
+            Kernel::Portable => self.generate_inline::<false>(group, pixels, out),
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `new` checked `kernel.available()`: the CPU has these features.
             Kernel::Avx2 => unsafe { x86::generate_avx2(self, group, pixels, out) },
@@ -162,22 +168,32 @@ impl RayGen {
         }
     }
 
-    /// [`RayGen::generate`]'s body, compiled into each entry point.
+    /// [`RayGen::generate`]'s body, compiled into each entry point; `ZMM`: the `Ray` structs
+    /// are written by the AVX-512 [`x86::store_avx512`].
     #[inline(always)]
-    fn generate_inline(&self, group: &Group, pixels: &[(u32, u32)], out: &mut [Ray]) {
+    fn generate_inline<const ZMM: bool>(
+        &self,
+        group: &Group,
+        pixels: &[(u32, u32)],
+        out: &mut [Ray],
+    ) {
         let ortho = self.projection == Projection::Orthographic;
         // One loop per sampler family and projection, so no lane loop carries a branch.
         match (self.sampler, ortho) {
             (SamplerKind::Center | SamplerKind::Grid, false) => {
-                self.runs::<false, false, false>(group, pixels, out)
+                self.runs::<false, false, false, ZMM>(group, pixels, out)
             }
             (SamplerKind::Center | SamplerKind::Grid, true) => {
-                self.runs::<false, false, true>(group, pixels, out)
+                self.runs::<false, false, true, ZMM>(group, pixels, out)
             }
-            (SamplerKind::Random, false) => self.runs::<true, false, false>(group, pixels, out),
-            (SamplerKind::Random, true) => self.runs::<true, false, true>(group, pixels, out),
-            (SamplerKind::Jittered, false) => self.runs::<true, true, false>(group, pixels, out),
-            (SamplerKind::Jittered, true) => self.runs::<true, true, true>(group, pixels, out),
+            (SamplerKind::Random, false) => {
+                self.runs::<true, false, false, ZMM>(group, pixels, out)
+            }
+            (SamplerKind::Random, true) => self.runs::<true, false, true, ZMM>(group, pixels, out),
+            (SamplerKind::Jittered, false) => {
+                self.runs::<true, true, false, ZMM>(group, pixels, out)
+            }
+            (SamplerKind::Jittered, true) => self.runs::<true, true, true, ZMM>(group, pixels, out),
         }
     }
 
@@ -187,7 +203,7 @@ impl RayGen {
     /// `HASH`: the offset comes from [`uniform2`]; `STRATA`: it is placed in stratum
     /// `(k, l)` (jittered); neither: the group's offset (center, grid).
     #[inline(always)]
-    fn runs<const HASH: bool, const STRATA: bool, const ORTHO: bool>(
+    fn runs<const HASH: bool, const STRATA: bool, const ORTHO: bool, const ZMM: bool>(
         &self,
         group: &Group,
         pixels: &[(u32, u32)],
@@ -201,17 +217,28 @@ impl RayGen {
                 py.fill(y);
             }
             if self.recip.is_some() {
-                self.run::<HASH, STRATA, ORTHO, true>(group, &px, &py, rays);
+                self.run::<HASH, STRATA, ORTHO, true, ZMM>(group, &px, &py, rays);
             } else {
-                self.run::<HASH, STRATA, ORTHO, false>(group, &px, &py, rays);
+                self.run::<HASH, STRATA, ORTHO, false, ZMM>(group, &px, &py, rays);
             }
         }
     }
 
     /// The rays of the first `rays.len()` lanes, each as `SamplerKind::offset` and then
-    /// `Camera::ray` compute it (see the module doc), in one loop with a run-time trip count.
+    /// `Camera::ray` compute it (see the module doc), in three loops with a run-time trip
+    /// count: the offsets, the camera arithmetic into per-field arrays, and the `Ray` structs.
+    ///
+    /// Split, because in one loop each lane's long dependency chain (four 64-bit products of
+    /// the two hashes, then the f64 chain) filled the scheduler with waiting instructions and
+    /// little more than one 8-ray iteration was in flight; the short loops overlap many.
     #[inline(always)]
-    fn run<const HASH: bool, const STRATA: bool, const ORTHO: bool, const RECIP: bool>(
+    fn run<
+        const HASH: bool,
+        const STRATA: bool,
+        const ORTHO: bool,
+        const RECIP: bool,
+        const ZMM: bool,
+    >(
         &self,
         group: &Group,
         px: &[u32; RUN],
@@ -219,26 +246,39 @@ impl RayGen {
         rays: &mut [Ray],
     ) {
         let n = rays.len();
-        let lanes = px[..n]
-            .iter()
-            .zip(&py[..n])
-            .zip(&group.index[..n])
-            .zip(group.a[..n].iter().zip(&group.b[..n]));
-        for (r, (((&px, &py), &index), (&a, &b))) in rays.iter_mut().zip(lanes) {
-            // SamplerKind::offset.
-            let (ox, oy) = if !HASH {
-                (a, b)
-            } else {
+        // SamplerKind::offset.
+        // Scratch lanes, not zeroed first: `[0.0; RUN]` was a memset of 2 KiB per array and call.
+        let mut scratch = [[MaybeUninit::<f64>::uninit(); RUN]; 5];
+        let [oxs, oys, c0, c1, c2] = &mut scratch;
+        let (oxs, oys) = if !HASH {
+            (&group.a[..n], &group.b[..n])
+        } else {
+            let lanes = px[..n].iter().zip(&py[..n]).zip(&group.index[..n]);
+            let offsets = oxs[..n].iter_mut().zip(&mut oys[..n]);
+            let abs = group.a[..n].iter().zip(&group.b[..n]);
+            for (((&px, &py), &index), ((ox, oy), (&a, &b))) in lanes.zip(offsets.zip(abs)) {
                 let (ua, ub) = uniform2(px, py, index, self.seed);
-                if STRATA {
+                let (x, y) = if STRATA {
                     ((a + ua) / self.n, (b + ub) / self.n)
                 } else {
                     (ua, ub)
-                }
-            };
+                };
+                ox.write(x);
+                oy.write(y);
+            }
+            // SAFETY: the loop wrote lanes 0..n of both.
+            unsafe { (written(&oxs[..n]), written(&oys[..n])) }
+        };
+        // Camera::ray: the origin (orthographic) or direction (perspective), the fields that
+        // differ between lanes.
+        let lanes = px[..n]
+            .iter()
+            .zip(&py[..n])
+            .zip(oxs[..n].iter().zip(&oys[..n]));
+        let fields = c0[..n].iter_mut().zip(&mut c1[..n]).zip(&mut c2[..n]);
+        for (((&px, &py), (&ox, &oy)), ((c0, c1), c2)) in lanes.zip(fields) {
             let x = px as f64 + ox;
             let y = py as f64 + oy;
-            // Camera::ray.
             let (ndc_x, ndc_y) = if RECIP {
                 let (rx, ry) = self.recip.unwrap_or((1.0, 1.0));
                 (2.0 * x * rx - 1.0, 1.0 - 2.0 * y * ry)
@@ -248,26 +288,66 @@ impl RayGen {
             let sx = ndc_x * self.half_height * self.aspect;
             let sy = ndc_y * self.half_height;
             let [e, u, v, w] = [self.eye, self.u, self.v, self.w];
-            *r = if ORTHO {
-                Ray::new(
-                    DVec3::new(
-                        e[0] + sx * u[0] + sy * v[0],
-                        e[1] + sx * u[1] + sy * v[1],
-                        e[2] + sx * u[2] + sy * v[2],
-                    ),
-                    DVec3::new(-w[0], -w[1], -w[2]),
+            let (f0, f1, f2) = if ORTHO {
+                (
+                    e[0] + sx * u[0] + sy * v[0],
+                    e[1] + sx * u[1] + sy * v[1],
+                    e[2] + sx * u[2] + sy * v[2],
                 )
             } else {
-                Ray::new(
-                    DVec3::new(e[0], e[1], e[2]),
-                    DVec3::new(
-                        sx * u[0] + sy * v[0] - w[0],
-                        sx * u[1] + sy * v[1] - w[1],
-                        sx * u[2] + sy * v[2] - w[2],
-                    ),
+                (
+                    sx * u[0] + sy * v[0] - w[0],
+                    sx * u[1] + sy * v[1] - w[1],
+                    sx * u[2] + sy * v[2] - w[2],
                 )
             };
+            c0.write(f0);
+            c1.write(f1);
+            c2.write(f2);
         }
+        // SAFETY: the loop wrote lanes 0..n of all three.
+        let c = unsafe { [written(&c0[..n]), written(&c1[..n]), written(&c2[..n])] };
+        // The fields every lane shares: the eye or -w, and Ray::new's t_max.
+        let (e, w) = (self.eye, self.w);
+        let fixed = if ORTHO {
+            [0.0, 0.0, 0.0, -w[0], -w[1], -w[2], f64::INFINITY]
+        } else {
+            [e[0], e[1], e[2], 0.0, 0.0, 0.0, f64::INFINITY]
+        };
+        let first = if ORTHO { 0 } else { 3 };
+        #[cfg(target_arch = "x86_64")]
+        if ZMM {
+            // SAFETY: ZMM is set only by `x86::generate_avx512`, which has the features.
+            unsafe { x86::store_avx512(c, first, &fixed, rays) };
+            return;
+        }
+        store_rays(c, first, &fixed, rays, 0);
+    }
+}
+
+/// `lanes` as the f64 a loop wrote into them.
+///
+/// # Safety
+/// Every element of `lanes` is initialised.
+#[inline(always)]
+unsafe fn written(lanes: &[MaybeUninit<f64>]) -> &[f64] {
+    // SAFETY: MaybeUninit<f64> has the layout of f64; the caller says all are initialised.
+    unsafe { &*(lanes as *const [MaybeUninit<f64>] as *const [f64]) }
+}
+
+/// Ray `i` of `rays` from `from..`: fields `first..first + 3` (origin 0, direction 3) are
+/// `c[0][i]`, `c[1][i]`, `c[2][i]`, the others are `fixed`'s, in `Ray`'s field order
+/// (origin, dir, t_max).
+#[inline(always)]
+fn store_rays(c: [&[f64]; 3], first: usize, fixed: &[f64; 7], rays: &mut [Ray], from: usize) {
+    for (i, r) in rays.iter_mut().enumerate().skip(from) {
+        let mut f = *fixed;
+        f[first..first + 3].copy_from_slice(&[c[0][i], c[1][i], c[2][i]]);
+        *r = Ray {
+            origin: DVec3::new(f[0], f[1], f[2]),
+            dir: DVec3::new(f[3], f[4], f[5]),
+            t_max: f[6],
+        };
     }
 }
 
@@ -282,7 +362,7 @@ mod x86 {
         pixels: &[(u32, u32)],
         out: &mut [Ray],
     ) {
-        raygen.generate_inline(group, pixels, out)
+        raygen.generate_inline::<false>(group, pixels, out)
     }
 
     #[target_feature(enable = "avx512f,avx512vl,avx512dq")]
@@ -292,6 +372,83 @@ mod x86 {
         pixels: &[(u32, u32)],
         out: &mut [Ray],
     ) {
-        raygen.generate_inline(group, pixels, out)
+        raygen.generate_inline::<true>(group, pixels, out)
+    }
+
+    // `store_avx512` writes `Ray`s as seven f64 in this order.
+    const _: () = assert!(
+        std::mem::size_of::<Ray>() == 56
+            && std::mem::offset_of!(Ray, origin) == 0
+            && std::mem::offset_of!(Ray, dir) == 24
+            && std::mem::offset_of!(Ray, t_max) == 48
+    );
+
+    /// [`store_rays`] with eight rays (seven zmm) per step: output register `q` holds words
+    /// `8q..8q + 8` of the eight rays, word `k` being field `k % 7` of ray `k / 7`. It is
+    /// `fixed`'s value, blended with the lanes' fields by two permutes (c0 and c1 from one
+    /// two-table permute, c2 from a masked one).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F; only `generate_avx512` calls it (inlined, so its
+    /// intrinsics compile with that function's features).
+    #[inline(always)]
+    pub(super) unsafe fn store_avx512(
+        c: [&[f64]; 3],
+        first: usize,
+        fixed: &[f64; 7],
+        rays: &mut [Ray],
+    ) {
+        use std::arch::x86_64::*;
+        let (mut base, mut idx01, mut idx2) = ([[0.0; 8]; 7], [[0i64; 8]; 7], [[0i64; 8]; 7]);
+        let (mut m01, mut m2) = ([0u8; 7], [0u8; 7]);
+        for q in 0..7 {
+            for k in 0..8 {
+                let (ray, field) = ((8 * q + k) / 7, (8 * q + k) % 7);
+                base[q][k] = fixed[field];
+                idx2[q][k] = ray as i64;
+                idx01[q][k] = ray as i64 + if field == first + 1 { 8 } else { 0 };
+                m01[q] |= ((field == first || field == first + 1) as u8) << k;
+                m2[q] |= ((field == first + 2) as u8) << k;
+            }
+        }
+        // Ray `from` starts a 64-byte line (64 divides 56 * 8, so then every step's seven
+        // stores are whole lines: a store across two lines costs about two). `Ray`s are 8-byte
+        // aligned and 56 * k runs through all multiples of 8 modulo 64 for k in 0..8.
+        let line = (0..8).find(|k| (rays.as_ptr() as usize + 56 * k).is_multiple_of(64));
+        let from = line.unwrap_or(0).min(rays.len());
+        store_rays(c, first, fixed, &mut rays[..from], 0);
+        let steps = (rays.len() - from) / 8;
+        // SAFETY: every load reads 8 lanes of `c`'s slices below `from + steps * 8 <= n`, every
+        // store writes 8 of the words of rays `i..i + 8`, inside `rays`: the seven f64
+        // of each `Ray`, whose layout is asserted above.
+        unsafe {
+            // Plain loops, not `array::map`: a closure would not get this function's features.
+            let mut regs = [(
+                _mm512_setzero_pd(),
+                _mm512_setzero_si512(),
+                _mm512_setzero_si512(),
+            ); 7];
+            for (q, r) in regs.iter_mut().enumerate() {
+                *r = (
+                    _mm512_loadu_pd(base[q].as_ptr()),
+                    _mm512_loadu_epi64(idx01[q].as_ptr()),
+                    _mm512_loadu_epi64(idx2[q].as_ptr()),
+                );
+            }
+            let out = rays.as_mut_ptr() as *mut f64;
+            for j in 0..steps {
+                let i = from + 8 * j;
+                let c0 = _mm512_loadu_pd(c[0].as_ptr().add(i));
+                let c1 = _mm512_loadu_pd(c[1].as_ptr().add(i));
+                let c2 = _mm512_loadu_pd(c[2].as_ptr().add(i));
+                for (q, &(base, idx01, idx2)) in regs.iter().enumerate() {
+                    let f01 = _mm512_permutex2var_pd(c0, idx01, c1);
+                    let words = _mm512_mask_permutexvar_pd(base, m2[q], idx2, c2);
+                    let words = _mm512_mask_blend_pd(m01[q], words, f01);
+                    _mm512_storeu_pd(out.add(7 * i + 8 * q), words);
+                }
+            }
+        }
+        store_rays(c, first, fixed, rays, from + steps * 8);
     }
 }
