@@ -240,7 +240,7 @@ struct Packet<V: Lanes> {
     /// Culling bounds: `t_hi` is `-inf` for lanes without a query or (any hit) already done.
     t_lo: V,
     t_hi: V,
-    /// Whether the valid lanes point roughly the same way (see [`Packet::spread`]).
+    /// Whether the valid lanes point roughly the same way (see [`spread`]).
     coherent: bool,
     /// When every valid lane has the same direction signs: for each axis, the offsets (in
     /// f32s, into an [`Aabb`]) of the near and the far slab plane (Embree's `nearX`/`farX`).
