@@ -115,21 +115,6 @@ pub struct SurfaceLanes {
     pub front: M,
 }
 
-/// The oriented normal that [`shade`] lights lane `k` of `s` with (`shading::lit_normal`).
-pub fn lit_normal(scene: &Scene, s: &SurfaceLanes, k: usize) -> DVec3 {
-    let obj = &scene.objects[s.object[k] as usize];
-    let n = if obj.shading == ShadingMode::Faceted {
-        s.ng.lane(k)
-    } else {
-        s.ns.lane(k)
-    };
-    if !s.front.get(k) && scene.settings.back_faces == BackFaces::TwoSided {
-        -n
-    } else {
-        n
-    }
-}
-
 /// The surface records of `items` (at most [`LANES`], each `(ray index into rays, index into
 /// hits)`, the hit on an [`eligible`] object), as `surface::surface` builds them. Indices, not
 /// copies: a copied `Hit` pushed and reloaded stalled store forwarding (5 % of a render).

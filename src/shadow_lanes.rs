@@ -74,7 +74,7 @@ mod x86 {
 #[inline(always)]
 fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLanes {
     let zero = F::splat(0.0);
-    // The lit normal (`shade_lanes::lit_normal`): the face normal for faceted objects, the
+    // The lit normal (`shading::lit_normal`): the face normal for faceted objects, the
     // interpolated one otherwise, flipped on back faces of two-sided lighting.
     let faceted_of = |k: usize| scene.objects[s.object[k] as usize].shading == ShadingMode::Faceted;
     // Usually every lane is on one object: one lookup.
