@@ -45,6 +45,7 @@ use lanes::{Avx2x8, Avx512x16};
 use lanes::{Lanes, MAX_LANES, Mask, Portable8};
 
 use crate::bvh::{Bvh, FAR_SCALE, lower_bound, upper_bound};
+use crate::isa::Isa;
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
 use crate::triangle::{self, TriRay};
 
@@ -60,21 +61,18 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    /// Whether this CPU can run the kernel.
+    /// Whether this CPU can run the kernel: the instruction set of `isa.rs`, and for the
+    /// 16-lane kernel also AVX-512 BW (its 16-bit mask moves).
     pub fn available(self) -> bool {
         match self {
             Kernel::Portable8 => true,
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2x8 => std::arch::is_x86_feature_detected!("avx2"),
+            Kernel::Avx2x8 => Isa::Avx2.available(),
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512x16 => {
-                std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-                    && std::arch::is_x86_feature_detected!("avx512bw")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
+                Isa::Avx512.available() && std::arch::is_x86_feature_detected!("avx512bw")
             }
             #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
+            Kernel::Avx512x16 => false,
         }
     }
 
