@@ -67,8 +67,8 @@ pub struct RayGen {
     /// `1 / width` and `1 / height` when both are powers of two, else None. Then `a / width`
     /// and `a * (1 / width)` are the same number: the reciprocal is exact, the product of a
     /// power of two is exact (`a`, twice a pixel coordinate plus its offset, is 0 or far above
-    /// the subnormals), and a correctly
-    /// rounded quotient of an exact value is that value. The product is 8 times cheaper.
+    /// the subnormals), and a correctly rounded quotient of an exact value is that value. The
+    /// product is 8 times cheaper.
     recip: Option<(f64, f64)>,
 }
 
