@@ -50,6 +50,19 @@ impl Counters {
 /// (hard-cases A5; Mitsuba scales its offset the same way, with a larger 1500 ulps).
 pub(crate) const SHADOW_OFFSET: f64 = 1.0 / (1u64 << 18) as f64;
 
+#[cfg(test)]
+thread_local! {
+    /// Tests trace opaque scenes layer by layer too: the oracle of the single-layer path.
+    static FORCE_LAYERS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn forced_layers() -> bool {
+    #[cfg(test)]
+    return FORCE_LAYERS.with(|f| f.get());
+    #[cfg(not(test))]
+    false
+}
+
 /// Per-ray state while a batch is traced.
 #[derive(Clone, Copy)]
 struct Path {
@@ -68,6 +81,13 @@ impl Path {
         depth: 0,
         last_object: u32::MAX,
     };
+
+    /// The premultiplied RGBA result: the background, premultiplied by its alpha, shows
+    /// through the transmittance left.
+    fn resolve(&self, settings: &Settings) -> DVec4 {
+        let (bg, t) = (settings.background, self.transmittance);
+        (self.color + t * bg.w * bg.truncate()).extend(1.0 - t + t * bg.w)
+    }
 }
 
 /// The buffers of [`Tracer::trace_batch`], kept from batch to batch (one tile traces one batch
@@ -112,8 +132,18 @@ impl Tracer {
     ) {
         let settings = &scene.settings;
         let n = rays.len();
+        // Without a translucent material or a culled back face every ray ends at its first
+        // surface (alpha 1 leaves transmittance 0): its result is written at once, and no
+        // per-ray state is kept or read back (a fifth of a background ray's cost).
+        let single = !scene.features.translucency
+            && settings.back_faces != BackFaces::Cull
+            && !forced_layers();
         self.paths.clear();
-        self.paths.resize(n, Path::START);
+        if single {
+            out.fill(Path::START.resolve(settings));
+        } else {
+            self.paths.resize(n, Path::START);
+        }
         if self.start_keys.len() < n {
             self.start_keys.resize(n, HitKey::START);
         }
@@ -161,15 +191,17 @@ impl Tracer {
                     continue;
                 }
                 let i = if first { j as u32 } else { self.active[j] };
-                let path = &mut self.paths[i as usize];
                 let object = scene.object_of(hit.prim);
-                let duplicate = hit.t == path.key.t && object == path.last_object;
-                path.key = hit.key();
-                // A ray through a shared edge meets both triangles at the same t: count the
-                // surface once (hard-cases A2).
-                if duplicate {
-                    self.next.push(i);
-                    continue;
+                if !single {
+                    let path = &mut self.paths[i as usize];
+                    let duplicate = hit.t == path.key.t && object == path.last_object;
+                    path.key = hit.key();
+                    // A ray through a shared edge meets both triangles at the same t: count
+                    // the surface once (hard-cases A2).
+                    if duplicate {
+                        self.next.push(i);
+                        continue;
+                    }
                 }
                 if lanes && shade_lanes::eligible(scene, object) {
                     self.lane_hits.push((i, j as u32));
@@ -184,7 +216,8 @@ impl Tracer {
                 } else {
                     // Without shadows a surface is shaded at once, never stored.
                     let c = shading::fragment(scene, &s, &|_| 1.0);
-                    composite(settings, path, s.object, c, &mut self.next, i);
+                    sink(single, &mut self.paths, out, &mut self.next)
+                        .take(settings, i, s.object, c);
                 }
             }
             let kernel = scene.shading_kernel;
@@ -194,42 +227,37 @@ impl Tracer {
                     self.pending_lanes.push(sl);
                 } else {
                     let colors = shade_lanes::shade(kernel, scene, &sl, None);
-                    composite_lanes(settings, &mut self.paths, &mut self.next, &sl, &colors);
+                    let mut to = sink(single, &mut self.paths, out, &mut self.next);
+                    to.take_lanes(settings, &sl, &colors);
                 }
             }
             if scene.features.shadows {
                 self.shadow_visibility(scene, counters);
                 let n_lights = scene.lights.len();
+                let mut to = sink(single, &mut self.paths, out, &mut self.next);
                 for (k, (i, s)) in self.pending.iter().enumerate() {
                     let vis = &self.visibility[k * n_lights..(k + 1) * n_lights];
                     let c = shading::fragment(scene, s, &|l| vis[l]);
-                    composite(
-                        settings,
-                        &mut self.paths[*i as usize],
-                        s.object,
-                        c,
-                        &mut self.next,
-                        *i,
-                    );
+                    to.take(settings, *i, s.object, c);
                 }
                 let base = self.pending.len() * n_lights;
-                let pending_lanes = std::mem::take(&mut self.pending_lanes);
-                for (c, sl) in pending_lanes.iter().enumerate() {
+                for (c, sl) in self.pending_lanes.iter().enumerate() {
                     let start = base + c * LANES * n_lights;
                     let vis = &self.visibility[start..start + LANES * n_lights];
                     let colors = shade_lanes::shade(kernel, scene, sl, Some(vis));
-                    composite_lanes(settings, &mut self.paths, &mut self.next, sl, &colors);
+                    to.take_lanes(settings, sl, &colors);
                 }
-                self.pending_lanes = pending_lanes;
+            }
+            if single {
+                debug_assert!(self.next.is_empty());
+                return;
             }
             self.next.sort_unstable();
             std::mem::swap(&mut self.active, &mut self.next);
             first = false;
         }
-        let bg = settings.background;
         for (o, p) in out.iter_mut().zip(&self.paths) {
-            let t = p.transmittance;
-            *o = (p.color + t * bg.w * bg.truncate()).extend(1.0 - t + t * bg.w);
+            *o = p.resolve(settings);
         }
     }
 
@@ -294,34 +322,64 @@ impl Tracer {
     }
 }
 
-/// [`composite`] for each lane of `sl` (a culled back face is passed through).
-fn composite_lanes(
-    settings: &Settings,
-    paths: &mut [Path],
-    next: &mut Vec<u32>,
-    sl: &SurfaceLanes,
-    colors: &[DVec4],
-) {
-    for (k, &c) in colors.iter().enumerate().take(sl.len) {
-        let i = sl.ray[k];
-        if settings.back_faces == BackFaces::Cull && !sl.front.get(k) {
-            next.push(i);
-        } else {
-            composite(settings, &mut paths[i as usize], sl.object[k], c, next, i);
+/// Where shaded fragments go: straight to the results when every ray ends at its first
+/// surface, else into the paths, composited.
+enum Sink<'a> {
+    Out(&'a mut [DVec4]),
+    Paths(&'a mut [Path], &'a mut Vec<u32>),
+}
+
+fn sink<'a>(
+    single: bool,
+    paths: &'a mut [Path],
+    out: &'a mut [DVec4],
+    next: &'a mut Vec<u32>,
+) -> Sink<'a> {
+    if single {
+        Sink::Out(out)
+    } else {
+        Sink::Paths(paths, next)
+    }
+}
+
+impl Sink<'_> {
+    /// Fragment colour `c` of a surface of `object` seen by ray `i`.
+    fn take(&mut self, settings: &Settings, i: u32, object: u32, c: DVec4) {
+        match self {
+            Sink::Out(out) => {
+                // The same operations as a path from the start, composited and resolved.
+                let mut path = Path::START;
+                let goes_on = composite(settings, &mut path, object, c);
+                debug_assert!(!goes_on, "an opaque surface ends its ray");
+                out[i as usize] = path.resolve(settings);
+            }
+            Sink::Paths(paths, next) => {
+                if composite(settings, &mut paths[i as usize], object, c) {
+                    next.push(i);
+                }
+            }
+        }
+    }
+
+    /// [`Sink::take`] for each lane of `sl` (a culled back face is passed through).
+    fn take_lanes(&mut self, settings: &Settings, sl: &SurfaceLanes, colors: &[DVec4]) {
+        for (k, &c) in colors.iter().enumerate().take(sl.len) {
+            let i = sl.ray[k];
+            if settings.back_faces == BackFaces::Cull && !sl.front.get(k) {
+                match self {
+                    Sink::Paths(_, next) => next.push(i),
+                    Sink::Out(_) => unreachable!("culling composites in layers"),
+                }
+            } else {
+                self.take(settings, i, sl.object[k], c);
+            }
         }
     }
 }
 
-/// Adds fragment colour `c` of a surface of `object` to `path` front to back ("over"), and queues ray
-/// `i` in `next` while light still passes and the depth limit allows.
-fn composite(
-    settings: &Settings,
-    path: &mut Path,
-    object: u32,
-    mut c: DVec4,
-    next: &mut Vec<u32>,
-    i: u32,
-) {
+/// Adds fragment colour `c` of a surface of `object` to `path` front to back ("over"); true
+/// while light still passes and the depth limit allows the ray to go on.
+fn composite(settings: &Settings, path: &mut Path, object: u32, mut c: DVec4) -> bool {
     if settings.clamp == ClampMode::Output {
         c = shading::clamp01(c);
     }
@@ -330,9 +388,7 @@ fn composite(
     path.transmittance *= 1.0 - alpha;
     path.depth += 1;
     path.last_object = object;
-    if path.transmittance > 0.0 && path.depth < settings.max_depth {
-        next.push(i);
-    }
+    path.transmittance > 0.0 && path.depth < settings.max_depth
 }
 
 /// The ray from the surface at `p` with geometric normal `ng` toward `light`, starting just off
@@ -433,5 +489,68 @@ pub fn visibility(scene: &Scene, s: &Surface, l: usize) -> f64 {
         Some(ray) if scene.geometry.occluded(&ray, HitKey::START) => 0.0,
         Some(_) => 1.0,
         None => 1.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::uniform_stream;
+    use std::path::Path as FilePath;
+
+    /// An opaque scene's camera rays give the same result bits in one layer as composited
+    /// layer by layer (misses included: background with alpha, output clamping, shadows).
+    #[test]
+    fn single_layer_equals_the_layers_bitwise() {
+        let dir = FilePath::new(env!("CARGO_MANIFEST_DIR"));
+        let scenes = [
+            "scenes/default.toml",
+            "tests/mitsuba/scenes/shadows.toml",
+            "scenes/teapot_shading.toml",
+            "scenes/cylinder_two_sided.toml",
+            "scenes/material_grid.toml",
+            "tests/mitsuba/scenes/mixed.toml",
+        ];
+        // Each scene as it is, and with a half-transparent background and output clamping.
+        let variants = scenes
+            .iter()
+            .flat_map(|&name| [(name, false), (name, true)]);
+        for (name, altered) in variants {
+            let mut scene = Scene::load(&dir.join(name)).unwrap();
+            if altered {
+                scene.settings.background = DVec4::new(0.7, 0.2, 1.5, 0.5);
+                scene.settings.clamp = ClampMode::Output;
+            }
+            assert!(!scene.features.translucency, "{name} is opaque");
+            let cam = &scene.camera;
+            let mut next = uniform_stream(11);
+            let rays: Vec<Ray> = (0..600)
+                .map(|_| cam.ray(next() * cam.width as f64, next() * cam.height as f64))
+                .collect();
+            let trace = |layers: bool| {
+                FORCE_LAYERS.with(|f| f.set(layers));
+                let mut out = vec![DVec4::splat(f64::NAN); rays.len()];
+                let mut counters = Counters::default();
+                trace_batch(&scene, &rays, &mut out, &mut counters);
+                FORCE_LAYERS.with(|f| f.set(false));
+                (out, counters)
+            };
+            let (single, c1) = trace(false);
+            let (layered, c2) = trace(true);
+            assert_eq!(c1, c2, "{name}");
+            let bits = |c: &DVec4| c.to_array().map(f64::to_bits);
+            let differ: Vec<usize> = (0..rays.len())
+                .filter(|&i| bits(&single[i]) != bits(&layered[i]))
+                .collect();
+            assert!(
+                differ.is_empty(),
+                "{name}, altered {altered}: rays {differ:?} differ"
+            );
+            let hits = single.iter().filter(|c| **c != single[0]).count();
+            assert!(
+                hits > 0 && hits < rays.len(),
+                "{name}: {hits} rays differ from the first"
+            );
+        }
     }
 }
