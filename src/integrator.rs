@@ -344,6 +344,7 @@ fn sink<'a>(
 
 impl Sink<'_> {
     /// Fragment colour `c` of a surface of `object` seen by ray `i`.
+    #[inline(always)]
     fn take(&mut self, settings: &Settings, i: u32, object: u32, c: DVec4) {
         match self {
             Sink::Out(out) => {

@@ -241,16 +241,29 @@ fn gather<G: Gather>(
     }
     if one_mesh {
         debug_assert!(prim.iter().all(|&p| scene.object_of(p) == obj0));
-        // No `array::map`: a closure does not inherit the entry point's features.
-        let [a, b, c] = g.triangles(&mesh.indices, &face);
         let t = &mesh.positions;
-        let p = [g.vec3s(t, &a), g.vec3s(t, &b), g.vec3s(t, &c)];
-        let (n, all_normals) = if mesh.has_normals() {
+        // The samples of one pixel usually hit one triangle: its corners and normals are
+        // then loaded once and broadcast, not gathered 16 times over (24 gathers).
+        let one_face = face.iter().all(|&f| f == face[0]);
+        // No `array::map`: a closure does not inherit the entry point's features.
+        let p = if one_face {
+            let [a, b, c] = mesh.indices[face[0] as usize];
+            let s = |i: u32| V3::splat(t[i as usize].as_dvec3());
+            [s(a), s(b), s(c)]
+        } else {
+            let [a, b, c] = g.triangles(&mesh.indices, &face);
+            [g.vec3s(t, &a), g.vec3s(t, &b), g.vec3s(t, &c)]
+        };
+        let (n, all_normals) = if !mesh.has_normals() {
+            ([V3::splat(DVec3::ZERO); 3], false)
+        } else if one_face {
+            let [a, b, c] = mesh.normal_indices[face[0] as usize];
+            let s = |i: u32| V3::splat(mesh.normals[i as usize].as_dvec3());
+            ([s(a), s(b), s(c)], true)
+        } else {
             let [a, b, c] = g.triangles(&mesh.normal_indices, &face);
             let t = &mesh.normals;
             ([g.vec3s(t, &a), g.vec3s(t, &b), g.vec3s(t, &c)], true)
-        } else {
-            ([V3::splat(DVec3::ZERO); 3], false)
         };
         return Gathered {
             p,
