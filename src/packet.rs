@@ -697,8 +697,7 @@ impl<V: Lanes> Packet<V> {
                 continue;
             }
             let mut t = [0.0f32; MAX_LANES];
-            let (mut e1, mut e2, mut det) =
-                ([0.0f32; MAX_LANES], [0.0; MAX_LANES], [0.0; MAX_LANES]);
+            let (mut u, mut v) = ([0.0f32; MAX_LANES], [0.0; MAX_LANES]);
             if inside != 0 {
                 // triangle::intersect's t: the same products, sums and quotient.
                 let t_scaled =
@@ -710,10 +709,14 @@ impl<V: Lanes> Packet<V> {
                 let ok = tq.ge(V::splat(0.0)).and(tq.le(V::splat(f32::MAX)));
                 inside &= ok.bits();
                 tq.abs().store(&mut t);
-                // u and v only for the hits taken (a scalar quotient rounds as a lane does).
-                e.e1.store(&mut e1);
-                e.e2.store(&mut e2);
-                e.det.store(&mut det);
+                // triangle::intersect's u and v, the same quotients: two vector divisions
+                // here cost less than two scalar ones per hit taken (about seven lanes take
+                // a hit per triangle some lane is inside, on the headline). Any-hit callers
+                // read only whether there is a hit (`occluded`): no u and v.
+                if !ANY_HIT {
+                    e.e1.div(e.det).store(&mut u);
+                    e.e2.div(e.det).store(&mut v);
+                }
             }
             let mut todo = inside | zero;
             while todo != 0 {
@@ -726,7 +729,7 @@ impl<V: Lanes> Packet<V> {
                         self.accept::<ANY_HIT>(q, l, h.t, id, || (h.u, h.v));
                     }
                 } else {
-                    self.accept::<ANY_HIT>(q, l, t[l], id, || (e1[l] / det[l], e2[l] / det[l]));
+                    self.accept::<ANY_HIT>(q, l, t[l], id, || (u[l], v[l]));
                 }
             }
         }
