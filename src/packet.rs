@@ -247,6 +247,9 @@ struct Packet<V: Lanes> {
     mean_dir: Vec3A,
     /// Lanes still looking for a hit.
     pending: u32,
+    /// Every `t_max` is `+inf`: the lanes' bests started as [`Hit::MISS`] and need no
+    /// resetting after the walk.
+    unbounded: bool,
 }
 
 /// Where `Aabb::max` starts, in f32s: `Aabb` is `#[repr(C)] { min: Vec3A, max: Vec3A }` and a
@@ -351,7 +354,7 @@ impl<V: Lanes> Packet<V> {
         debug_assert!(rays.len() == best.len());
         // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
         let [ox, oy, oz, dx, dy, dz] = V::load_rays(rays);
-        let (t_lo, t_hi) = Self::bounds(rays, after);
+        let (t_lo, t_hi, unbounded) = Self::bounds(rays, after);
         let (zero, inf) = (V::splat(0.0), V::splat(f32::INFINITY));
 
         // TriRay::from_ray: a lane hits nothing unless its origin and direction are finite
@@ -386,11 +389,15 @@ impl<V: Lanes> Packet<V> {
             best.fill(Hit::MISS);
             return None;
         }
-        for (r, b) in rays.iter().zip(best.iter_mut()) {
-            *b = Hit {
-                t: r.t_max,
-                ..Hit::MISS
-            };
+        if unbounded {
+            best.fill(Hit::MISS);
+        } else {
+            for (r, b) in rays.iter().zip(best.iter_mut()) {
+                *b = Hit {
+                    t: r.t_max,
+                    ..Hit::MISS
+                };
+            }
         }
 
         // TriRay::new: kz = argmax |d| (ties to the later axis), kx, ky the next two,
@@ -498,22 +505,30 @@ impl<V: Lanes> Packet<V> {
             octant,
             mean_dir,
             pending,
+            unbounded,
         })
     }
 
     /// Each lane's culling bounds: [`lower_bound`] of its key and [`upper_bound`] of its
-    /// `t_max` (lanes past `rays.len()`: 0 and `-inf`). A batch's first layer has one key and
-    /// one `t_max` for every ray: one conversion, splat, instead of sixteen scalar stores that
-    /// the vector load then waits for (store forwarding fails across them).
+    /// `t_max` (lanes past `rays.len()`: 0 and `-inf`), and whether every `t_max` is `+inf`
+    /// (camera rays: a lane's starting best is then [`Hit::MISS`] itself). A batch's first
+    /// layer has one key and one `t_max` for every ray: one conversion, splat, instead of
+    /// sixteen scalar stores that the vector load then waits for (store forwarding fails
+    /// across them).
     #[inline(always)]
-    fn bounds(rays: &[Ray], after: &[HitKey]) -> (V, V) {
+    fn bounds(rays: &[Ray], after: &[HitKey]) -> (V, V, bool) {
         let (t0, k0) = (rays[0].t_max, after[0]);
         if rays.iter().all(|r| r.t_max.to_bits() == t0.to_bits())
             && after
                 .iter()
                 .all(|k| k.t.to_bits() == k0.t.to_bits() && k.prim == k0.prim)
         {
-            return (V::splat(lower_bound(k0)), V::splat(upper_bound(t0)));
+            let unbounded = t0 == Hit::MISS.t;
+            return (
+                V::splat(lower_bound(k0)),
+                V::splat(upper_bound(t0)),
+                unbounded,
+            );
         }
         let mut lo = [0.0f32; MAX_LANES];
         let mut hi = [f32::NEG_INFINITY; MAX_LANES];
@@ -521,7 +536,7 @@ impl<V: Lanes> Packet<V> {
             lo[l] = lower_bound(k);
             hi[l] = upper_bound(r.t_max);
         }
-        (V::load(&lo), V::load(&hi))
+        (V::load(&lo), V::load(&hi), false)
     }
 
     /// Whether the packet goes as a packet (else ray by ray, with the same hits).
@@ -791,11 +806,10 @@ fn run<V: Lanes, const ANY_HIT: bool>(
     // entry per level.
     // On this call's stack frame (one call per batch of 256 rays; heap buffers allocated
     // and freed per call were 3 % of a background-only render).
+    // Built when a packet first goes alone: grouped batches (nearly every camera batch)
+    // never touch it, and filling it cost 1.5 cycles per camera ray.
     let depth = bvh.stats().depth + 1;
-    let mut stack = Stack {
-        node: smallvec::smallvec![0; depth],
-        t_near: smallvec::smallvec![V::splat(MISSED); depth],
-    };
+    let mut stack = None;
     let mut group_stack = frustum::GroupStack::new();
     let mut packets: SmallVec<[Packet<V>; frustum::GROUP]> = SmallVec::new();
     let group = V::N * frustum::GROUP;
@@ -836,14 +850,22 @@ fn run<V: Lanes, const ANY_HIT: bool>(
             frustum::traverse::<V, ANY_HIT>(bvh, &f, &mut packets, &mut queries, &mut group_stack);
         } else {
             for (p, q) in packets.iter_mut().zip(queries.iter_mut()) {
+                let stack = stack.get_or_insert_with(|| Stack {
+                    node: smallvec::smallvec![0; depth],
+                    t_near: smallvec::smallvec![V::splat(MISSED); depth],
+                });
                 if p.octant.is_some() {
-                    traverse::<V, ANY_HIT, true>(bvh, p, q, &mut stack);
+                    traverse::<V, ANY_HIT, true>(bvh, p, q, stack);
                 } else {
-                    traverse::<V, ANY_HIT, false>(bvh, p, q, &mut stack);
+                    traverse::<V, ANY_HIT, false>(bvh, p, q, stack);
                 }
             }
         }
-        for q in &mut queries {
+        // A lane that took no hit still holds its (t_max, NO_PRIM) start: make it a miss.
+        for (p, q) in packets.iter().zip(&mut queries) {
+            if p.unbounded {
+                continue;
+            }
             for h in q.best.iter_mut() {
                 if h.prim == NO_PRIM {
                     *h = Hit::MISS;
