@@ -114,6 +114,8 @@ pub struct Tracer {
     shadow_rays: Vec<Ray>,
     shadow_slots: Vec<u32>,
     blocked: Vec<bool>,
+    /// The rays that went on after the first layer: their results come from their paths.
+    went_on: Vec<u32>,
 }
 
 /// Traces `rays` and writes each one's premultiplied RGBA to `out` (a one-off [`Tracer`]).
@@ -132,22 +134,25 @@ impl Tracer {
     ) {
         let settings = &scene.settings;
         let n = rays.len();
-        // Without a translucent material or a culled back face every ray ends at its first
-        // surface (alpha 1 leaves transmittance 0): its result is written at once, and no
-        // per-ray state is kept or read back (a fifth of a background ray's cost).
-        let single = !scene.features.translucency
-            && settings.back_faces != BackFaces::Cull
-            && !forced_layers();
-        self.paths.clear();
-        if single {
-            out.fill(Path::START.resolve(settings));
-        } else {
+        // The first layer writes the result of every ray that ends there (a miss, an opaque
+        // surface: alpha 1 leaves transmittance 0) at once; only a ray that goes on (through
+        // a translucent or a culled surface) gets a path, resolved after its last layer.
+        // Most rays of most scenes keep no per-ray state (a fifth of a background ray's cost).
+        out.fill(Path::START.resolve(settings));
+        if self.paths.len() < n {
+            // Stale entries are never read: a ray's path is written when it goes on.
             self.paths.resize(n, Path::START);
+        }
+        // Tests trace every ray through its path instead, the oracle of the above.
+        let layered = forced_layers();
+        if layered {
+            self.paths[..n].fill(Path::START);
         }
         if self.start_keys.len() < n {
             self.start_keys.resize(n, HitKey::START);
         }
         self.active.clear();
+        self.went_on.clear();
         let mut first = true;
         loop {
             // The first layer is every ray from the start: no copies. Later layers gather
@@ -192,7 +197,7 @@ impl Tracer {
                 }
                 let i = if first { j as u32 } else { self.active[j] };
                 let object = scene.object_of(hit.prim);
-                if !single {
+                if !first || layered {
                     let path = &mut self.paths[i as usize];
                     let duplicate = hit.t == path.key.t && object == path.last_object;
                     path.key = hit.key();
@@ -208,16 +213,22 @@ impl Tracer {
                     continue;
                 }
                 let s = surface(scene, &rays[i as usize], &hit);
+                let mut to = Sink::new(
+                    first && !layered,
+                    &mut self.paths,
+                    out,
+                    &self.hits,
+                    &mut self.next,
+                );
                 // Culled back faces are passed through.
                 if settings.back_faces == BackFaces::Cull && !s.front {
-                    self.next.push(i);
+                    to.pass(i);
                 } else if scene.features.shadows {
                     self.pending.push((i, s));
                 } else {
                     // Without shadows a surface is shaded at once, never stored.
                     let c = shading::fragment(scene, &s, &|_| 1.0);
-                    sink(single, &mut self.paths, out, &mut self.next)
-                        .take(settings, i, s.object, c);
+                    to.take(settings, i, s.object, c);
                 }
             }
             let kernel = scene.shading_kernel;
@@ -227,14 +238,26 @@ impl Tracer {
                     self.pending_lanes.push(sl);
                 } else {
                     let colors = shade_lanes::shade(kernel, scene, &sl, None);
-                    let mut to = sink(single, &mut self.paths, out, &mut self.next);
+                    let mut to = Sink::new(
+                        first && !layered,
+                        &mut self.paths,
+                        out,
+                        &self.hits,
+                        &mut self.next,
+                    );
                     to.take_lanes(settings, &sl, &colors);
                 }
             }
             if scene.features.shadows {
                 self.shadow_visibility(scene, counters);
                 let n_lights = scene.lights.len();
-                let mut to = sink(single, &mut self.paths, out, &mut self.next);
+                let mut to = Sink::new(
+                    first && !layered,
+                    &mut self.paths,
+                    out,
+                    &self.hits,
+                    &mut self.next,
+                );
                 for (k, (i, s)) in self.pending.iter().enumerate() {
                     let vis = &self.visibility[k * n_lights..(k + 1) * n_lights];
                     let c = shading::fragment(scene, s, &|l| vis[l]);
@@ -248,16 +271,21 @@ impl Tracer {
                     to.take_lanes(settings, sl, &colors);
                 }
             }
-            if single {
-                debug_assert!(self.next.is_empty());
-                return;
-            }
             self.next.sort_unstable();
+            if first {
+                // Later layers hold only these rays.
+                self.went_on.extend_from_slice(&self.next);
+            }
             std::mem::swap(&mut self.active, &mut self.next);
             first = false;
         }
-        for (o, p) in out.iter_mut().zip(&self.paths) {
-            *o = p.resolve(settings);
+        if layered {
+            for (o, p) in out.iter_mut().zip(&self.paths[..n]) {
+                *o = p.resolve(settings);
+            }
+        }
+        for &i in &self.went_on {
+            out[i as usize] = self.paths[i as usize].resolve(settings);
         }
     }
 
@@ -322,37 +350,59 @@ impl Tracer {
     }
 }
 
-/// Where shaded fragments go: straight to the results when every ray ends at its first
-/// surface, else into the paths, composited.
+/// Where shaded fragments go. In the first layer a ray that ends at its surface is written
+/// to the results at once and one that goes on gets its path (from the start, with its hit's
+/// key); later layers composite into the paths.
 enum Sink<'a> {
-    Out(&'a mut [DVec4]),
+    First {
+        out: &'a mut [DVec4],
+        paths: &'a mut [Path],
+        /// The first layer's hits, one per ray.
+        hits: &'a [Hit],
+        next: &'a mut Vec<u32>,
+    },
     Paths(&'a mut [Path], &'a mut Vec<u32>),
 }
 
-fn sink<'a>(
-    single: bool,
-    paths: &'a mut [Path],
-    out: &'a mut [DVec4],
-    next: &'a mut Vec<u32>,
-) -> Sink<'a> {
-    if single {
-        Sink::Out(out)
-    } else {
-        Sink::Paths(paths, next)
+impl<'a> Sink<'a> {
+    fn new(
+        first: bool,
+        paths: &'a mut [Path],
+        out: &'a mut [DVec4],
+        hits: &'a [Hit],
+        next: &'a mut Vec<u32>,
+    ) -> Sink<'a> {
+        if first {
+            Sink::First {
+                out,
+                paths,
+                hits,
+                next,
+            }
+        } else {
+            Sink::Paths(paths, next)
+        }
     }
-}
 
-impl Sink<'_> {
     /// Fragment colour `c` of a surface of `object` seen by ray `i`.
     #[inline(always)]
     fn take(&mut self, settings: &Settings, i: u32, object: u32, c: DVec4) {
         match self {
-            Sink::Out(out) => {
-                // The same operations as a path from the start, composited and resolved.
+            Sink::First {
+                out,
+                paths,
+                hits,
+                next,
+            } => {
                 let mut path = Path::START;
-                let goes_on = composite(settings, &mut path, object, c);
-                debug_assert!(!goes_on, "an opaque surface ends its ray");
-                out[i as usize] = path.resolve(settings);
+                if composite(settings, &mut path, object, c) {
+                    // Compositing does not read the key: set for the next layer only.
+                    path.key = hits[i as usize].key();
+                    paths[i as usize] = path;
+                    next.push(i);
+                } else {
+                    out[i as usize] = path.resolve(settings);
+                }
             }
             Sink::Paths(paths, next) => {
                 if composite(settings, &mut paths[i as usize], object, c) {
@@ -362,15 +412,29 @@ impl Sink<'_> {
         }
     }
 
+    /// Ray `i` passes its surface (a culled back face) untouched.
+    fn pass(&mut self, i: u32) {
+        match self {
+            Sink::First {
+                paths, hits, next, ..
+            } => {
+                paths[i as usize] = Path {
+                    key: hits[i as usize].key(),
+                    ..Path::START
+                };
+                next.push(i);
+            }
+            Sink::Paths(_, next) => next.push(i),
+        }
+    }
+
     /// [`Sink::take`] for each lane of `sl` (a culled back face is passed through).
     fn take_lanes(&mut self, settings: &Settings, sl: &SurfaceLanes, colors: &[DVec4]) {
+        let cull = settings.back_faces == BackFaces::Cull;
         for (k, &c) in colors.iter().enumerate().take(sl.len) {
             let i = sl.ray[k];
-            if settings.back_faces == BackFaces::Cull && !sl.front.get(k) {
-                match self {
-                    Sink::Paths(_, next) => next.push(i),
-                    Sink::Out(_) => unreachable!("culling composites in layers"),
-                }
+            if cull && !sl.front.get(k) {
+                self.pass(i);
             } else {
                 self.take(settings, i, sl.object[k], c);
             }
@@ -499,10 +563,11 @@ mod tests {
     use crate::sampler::uniform_stream;
     use std::path::Path as FilePath;
 
-    /// An opaque scene's camera rays give the same result bits in one layer as composited
-    /// layer by layer (misses included: background with alpha, output clamping, shadows).
+    /// Camera rays give the same result bits when the first layer writes the rays that end
+    /// there as when every ray goes through its path (misses included: background with
+    /// alpha, output clamping, shadows, translucent and culled surfaces).
     #[test]
-    fn single_layer_equals_the_layers_bitwise() {
+    fn first_layer_results_equal_the_paths_bitwise() {
         let dir = FilePath::new(env!("CARGO_MANIFEST_DIR"));
         let scenes = [
             "scenes/default.toml",
@@ -511,18 +576,25 @@ mod tests {
             "scenes/cylinder_two_sided.toml",
             "scenes/material_grid.toml",
             "tests/mitsuba/scenes/mixed.toml",
+            "scenes/translucent.toml",
+            "scenes/shadows.toml",
+            "scenes/cylinder_one_sided.toml",
+            "tests/mitsuba/scenes/ortho_translucent.toml",
         ];
-        // Each scene as it is, and with a half-transparent background and output clamping.
+        // Each scene as it is; with a half-transparent background and output clamping; with
+        // back faces culled.
         let variants = scenes
             .iter()
-            .flat_map(|&name| [(name, false), (name, true)]);
-        for (name, altered) in variants {
+            .flat_map(|&name| (0..3).map(move |v| (name, v)));
+        for (name, variant) in variants {
             let mut scene = Scene::load(&dir.join(name)).unwrap();
-            if altered {
+            if variant == 1 {
                 scene.settings.background = DVec4::new(0.7, 0.2, 1.5, 0.5);
                 scene.settings.clamp = ClampMode::Output;
             }
-            assert!(!scene.features.translucency, "{name} is opaque");
+            if variant == 2 {
+                scene.settings.back_faces = BackFaces::Cull;
+            }
             let cam = &scene.camera;
             let mut next = uniform_stream(11);
             let rays: Vec<Ray> = (0..600)
@@ -545,7 +617,7 @@ mod tests {
                 .collect();
             assert!(
                 differ.is_empty(),
-                "{name}, altered {altered}: rays {differ:?} differ"
+                "{name}, variant {variant}: rays {differ:?} differ"
             );
             let hits = single.iter().filter(|c| **c != single[0]).count();
             assert!(
