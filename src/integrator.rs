@@ -154,6 +154,18 @@ impl Tracer {
         self.active.clear();
         self.went_on.clear();
         let mut first = true;
+        // Where this layer's fragments go (see `Sink`).
+        macro_rules! sink {
+            () => {
+                Sink::new(
+                    first && !layered,
+                    &mut self.paths,
+                    out,
+                    &self.hits,
+                    &mut self.next,
+                )
+            };
+        }
         loop {
             // The first layer is every ray from the start: no copies. Later layers gather
             // the continuing rays and their keys.
@@ -213,13 +225,7 @@ impl Tracer {
                     continue;
                 }
                 let s = surface(scene, &rays[i as usize], &hit);
-                let mut to = Sink::new(
-                    first && !layered,
-                    &mut self.paths,
-                    out,
-                    &self.hits,
-                    &mut self.next,
-                );
+                let mut to = sink!();
                 // Culled back faces are passed through.
                 if settings.back_faces == BackFaces::Cull && !s.front {
                     to.pass(i);
@@ -238,26 +244,14 @@ impl Tracer {
                     self.pending_lanes.push(sl);
                 } else {
                     let colors = shade_lanes::shade(kernel, scene, &sl, None);
-                    let mut to = Sink::new(
-                        first && !layered,
-                        &mut self.paths,
-                        out,
-                        &self.hits,
-                        &mut self.next,
-                    );
+                    let mut to = sink!();
                     to.take_lanes(settings, &sl, &colors);
                 }
             }
             if scene.features.shadows {
                 self.shadow_visibility(scene, counters);
                 let n_lights = scene.lights.len();
-                let mut to = Sink::new(
-                    first && !layered,
-                    &mut self.paths,
-                    out,
-                    &self.hits,
-                    &mut self.next,
-                );
+                let mut to = sink!();
                 for (k, (i, s)) in self.pending.iter().enumerate() {
                     let vis = &self.visibility[k * n_lights..(k + 1) * n_lights];
                     let c = shading::fragment(scene, s, &|l| vis[l]);
