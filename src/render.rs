@@ -120,8 +120,8 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
     let results: Vec<TileResult> = pool.install(|| {
         tiles
             .par_iter()
-            .map(|t| {
-                let r = render_tile(scene, t);
+            .map_init(TileBuffers::default, |buffers, t| {
+                let r = render_tile(scene, t, buffers);
                 if show && bar.is_hidden() && start.elapsed() > PROGRESS_DELAY {
                     bar.set_draw_target(ProgressDrawTarget::stderr());
                 }
@@ -189,24 +189,43 @@ const _: () = assert!(SAMPLE_GROUP <= crate::raygen::MAX_GROUP);
 /// Rays per batch: the tracer's buffers stay in L1/L2.
 const BATCH_RAYS: usize = 256;
 
+/// A worker's buffers, kept from tile to tile (rayon's `map_init`): a tile allocates and
+/// first-touches nothing once they have grown, and no result depends on what they held (every
+/// buffer is overwritten before it is read, and the sums are reset per tile).
+#[derive(Default)]
+struct TileBuffers {
+    tracer: Tracer,
+    rays: Vec<Ray>,
+    out: Vec<DVec4>,
+    xy: Vec<(u32, u32)>,
+    sums: Vec<PixelSum>,
+}
+
 // Not inlined, so profilers and benches/instructions.sh can count a tile's work by its name.
 #[inline(never)]
-fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
+fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult {
     let s = &scene.settings;
     let n = (t.w * t.h) as usize;
     let order = block_order(t);
+    let TileBuffers {
+        tracer,
+        rays,
+        out,
+        xy,
+        sums,
+    } = buffers;
     // Sums in ray order; each pixel's samples are still added in sample-index order: groups of
     // sample indices in ascending order, and within a batch a pixel's samples in order.
-    let mut sums = vec![PixelSum::default(); n];
+    sums.clear();
+    sums.resize(n, PixelSum::default());
     let cap = BATCH_RAYS.max(SAMPLE_GROUP as usize);
-    let mut rays = vec![Ray::new(DVec3::ZERO, DVec3::ZERO); cap];
-    let mut xy = Vec::with_capacity(cap);
-    let mut out = vec![DVec4::ZERO; cap];
+    // Every ray of a batch is generated before it is read, every result traced.
+    rays.resize(cap, Ray::new(DVec3::ZERO, DVec3::ZERO));
+    out.resize(cap, DVec4::ZERO);
     // Ray i is Camera::ray at SamplerKind::offset's position, made a batch at a time in SIMD
     // lanes, bit for bit the same (raygen.rs).
     let raygen = RayGen::new(&scene.camera, s.sampler, s.spp, s.seed, Kernel::best());
     let mut counters = Counters::default();
-    let mut tracer = Tracer::default();
     for s0 in (0..s.spp).step_by(SAMPLE_GROUP as usize) {
         let g = SAMPLE_GROUP.min(s.spp - s0) as usize;
         let chunk = (BATCH_RAYS / g).max(1);
@@ -215,7 +234,7 @@ fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
             xy.clear();
             xy.extend(pixels.iter().map(|&(dx, dy)| (t.x0 + dx, t.y0 + dy)));
             let rays = &mut rays[..pixels.len() * g];
-            raygen.generate(&group, &xy, rays);
+            raygen.generate(&group, xy, rays);
             let out = &mut out[..rays.len()];
             tracer.trace_batch(scene, rays, out, &mut counters);
             let sums = &mut sums[c * chunk..c * chunk + pixels.len()];
@@ -225,7 +244,7 @@ fn render_tile(scene: &Scene, t: &Tile) -> TileResult {
         }
     }
     let mut pixels = vec![[0.0; 4]; n];
-    for (&(x, y), sum) in order.iter().zip(&sums) {
+    for (&(x, y), sum) in order.iter().zip(sums.iter()) {
         pixels[(y * t.w + x) as usize] = sum.value();
     }
     TileResult {
