@@ -94,6 +94,8 @@ impl Path {
 /// per sample index): tracing a batch allocates nothing once they have grown to its size.
 #[derive(Default)]
 pub struct Tracer {
+    /// Per ray of the batch, but written (and read) only for the rays that go on after the
+    /// first layer; the other entries are stale.
     paths: Vec<Path>,
     /// Indices (into the batch) of the rays still going, ascending.
     active: Vec<u32>,
