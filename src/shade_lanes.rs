@@ -241,17 +241,20 @@ fn gather<G: Gather>(
     }
     if one_mesh {
         debug_assert!(prim.iter().all(|&p| scene.object_of(p) == obj0));
-        let t = &mesh.positions;
         // The samples of one pixel usually hit one triangle: its corners and normals are
         // then loaded once and broadcast, not gathered 16 times over (24 gathers).
         let one_face = face.iter().all(|&f| f == face[0]);
         // No `array::map`: a closure does not inherit the entry point's features.
         let p = if one_face {
-            let [a, b, c] = mesh.indices[face[0] as usize];
-            let s = |i: u32| V3::splat(t[i as usize].as_dvec3());
-            [s(a), s(b), s(c)]
+            let [a, b, c] = mesh.corners(face[0] as usize);
+            [
+                V3::splat(a.as_dvec3()),
+                V3::splat(b.as_dvec3()),
+                V3::splat(c.as_dvec3()),
+            ]
         } else {
             let [a, b, c] = g.triangles(&mesh.indices, &face);
+            let t = &mesh.positions;
             [g.vec3s(t, &a), g.vec3s(t, &b), g.vec3s(t, &c)]
         };
         let (n, all_normals) = if !mesh.has_normals() {
