@@ -51,9 +51,8 @@ pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
             attenuation,
             ..
         } => {
-            let to = *position - p;
-            let d = to.length();
-            (d > 0.0).then(|| (to / d, d, attenuation.factor(d)))
+            let (l, d) = toward(*position, p);
+            (d > 0.0).then(|| (l, d, attenuation.factor(d)))
         }
         Light::Spot {
             position,
@@ -61,14 +60,20 @@ pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
             cone,
             ..
         } => {
-            let to = *position - p;
-            let d = to.length();
-            (d > 0.0).then(|| {
-                let l = to / d;
-                (l, d, attenuation.factor(d) * cone.factor(l))
-            })
+            let (l, d) = toward(*position, p);
+            (d > 0.0).then(|| (l, d, attenuation.factor(d) * cone.factor(l)))
         }
     }
+}
+
+/// The unit vector from `p` toward `position` and the distance d (l meaningful where d > 0).
+/// l = (position - p) * (1 / d): one division, not three (glam's `normalize` has this form;
+/// the f64 divider bounds the shading lanes, shade_lanes.rs).
+#[inline(always)]
+pub fn toward(position: DVec3, p: DVec3) -> (DVec3, f64) {
+    let to = position - p;
+    let d = to.length();
+    (to * (1.0 / d), d)
 }
 
 /// The terms of one light at point `p` with unit normal `n` and unit view vector `v`.

@@ -25,6 +25,7 @@ use crate::power;
 use crate::ray::{Hit, Ray};
 use crate::scene::{Body, Scene};
 use crate::shading::{BackFaces, ClampMode, ShadingMode};
+use crate::surface::TrianglePlane;
 use crate::wide::{F, M, N, V3};
 use glam::{DVec3, DVec4};
 
@@ -204,6 +205,8 @@ struct Gathered {
     /// whether that is every lane.
     has_normals: M,
     all_normals: bool,
+    /// The corners when every lane is on one triangle.
+    one_face: Option<[DVec3; 3]>,
     o: V3,
     d: V3,
     u: F,
@@ -244,14 +247,13 @@ fn gather<G: Gather>(
         // The samples of one pixel usually hit one triangle: its corners and normals are
         // then loaded once and broadcast, not gathered 16 times over (24 gathers).
         let one_face = face.iter().all(|&f| f == face[0]);
-        // No `array::map`: a closure does not inherit the entry point's features.
-        let p = if one_face {
+        let corners = one_face.then(|| {
             let [a, b, c] = mesh.corners(face[0] as usize);
-            [
-                V3::splat(a.as_dvec3()),
-                V3::splat(b.as_dvec3()),
-                V3::splat(c.as_dvec3()),
-            ]
+            [a.as_dvec3(), b.as_dvec3(), c.as_dvec3()]
+        });
+        // No `array::map`: a closure does not inherit the entry point's features.
+        let p = if let Some([a, b, c]) = corners {
+            [V3::splat(a), V3::splat(b), V3::splat(c)]
         } else {
             let [a, b, c] = g.triangles(&mesh.indices, &face);
             let t = &mesh.positions;
@@ -273,6 +275,7 @@ fn gather<G: Gather>(
             n,
             has_normals: M::splat(all_normals),
             all_normals,
+            one_face: corners,
             o,
             d,
             u,
@@ -315,6 +318,7 @@ fn gather<G: Gather>(
         n: [n0, n1, n2],
         has_normals,
         all_normals: has_normals.0.iter().all(|&m| m != 0),
+        one_face: None,
         o,
         d,
         u,
@@ -339,25 +343,32 @@ fn refine_lanes<G: Gather>(
     let one = F::splat(1.0);
     let zero_f = F::splat(0.0);
 
-    // The plane of the f32 triangle, intersected again in f64.
-    let e1 = p1 - p0;
-    let e2 = p2 - p0;
-    let nc = e1.cross(e2);
-    let nc2 = nc.dot(nc);
+    // The plane of the f32 triangle, intersected again in f64. When every lane is on one
+    // triangle its plane is worked out once and broadcast: the same operations on the same
+    // corners, so the same bits, and a division and a square root fewer per lane.
+    let PlaneLanes {
+        e1,
+        e2,
+        nc,
+        inv_nc2,
+        ok: plane_ok,
+        ng,
+    } = match g.one_face {
+        Some(c) => PlaneLanes::splat(TrianglePlane::of(c)),
+        None => PlaneLanes::of(g.p),
+    };
     let denom = d.dot(nc);
-    let solved = denom.ne(zero_f).and(nc2.gt(zero_f));
+    let solved = denom.ne(zero_f).and(plane_ok);
     let t_plane = (p0 - o).dot(nc) / denom;
     let q = (o + t_plane * d) - p0;
-    let w1 = q.cross(e2).dot(nc) / nc2;
-    let w2 = e1.cross(q).dot(nc) / nc2;
+    let w1 = q.cross(e2).dot(nc) * inv_nc2;
+    let w2 = e1.cross(q).dot(nc) * inv_nc2;
     // Parallel in f64 although the f32 test hit it: the f32 weights.
     let w1 = F::select(solved, w1, g.u);
     let w2 = F::select(solved, w2, g.v);
     let bary = clamp_bary(V3::new((one - w1) - w2, w1, w2));
 
     let pos = (bary.x * p0 + bary.y * p1) + bary.z * p2;
-    let (ng, ng_ok) = nc.try_normalize();
-    let ng = V3::select(ng_ok, ng, V3::splat(DVec3::Z));
     let [n0, n1, n2] = if g.all_normals {
         g.n
     } else {
@@ -379,6 +390,48 @@ fn refine_lanes<G: Gather>(
         ng,
         ns,
         front: d.dot(ng).lt(zero_f),
+    }
+}
+
+/// `surface::TrianglePlane` over lanes, the unit normal already `unwrap_or(Z)`.
+struct PlaneLanes {
+    e1: V3,
+    e2: V3,
+    nc: V3,
+    inv_nc2: F,
+    /// Lanes whose triangle is not degenerate.
+    ok: M,
+    ng: V3,
+}
+
+impl PlaneLanes {
+    #[inline(always)]
+    fn of([p0, p1, p2]: [V3; 3]) -> PlaneLanes {
+        let e1 = p1 - p0;
+        let e2 = p2 - p0;
+        let nc = e1.cross(e2);
+        let inv_nc2 = F::splat(1.0) / nc.dot(nc);
+        let ok = inv_nc2.usable_reciprocal();
+        PlaneLanes {
+            e1,
+            e2,
+            nc,
+            inv_nc2,
+            ok,
+            ng: V3::select(ok, inv_nc2.sqrt() * nc, V3::splat(DVec3::Z)),
+        }
+    }
+
+    #[inline(always)]
+    fn splat(t: TrianglePlane) -> PlaneLanes {
+        PlaneLanes {
+            e1: V3::splat(t.e1),
+            e2: V3::splat(t.e2),
+            nc: V3::splat(t.nc),
+            inv_nc2: F::splat(t.inv_nc2),
+            ok: M::splat(t.ng.is_some()),
+            ng: V3::splat(t.ng.unwrap_or(DVec3::Z)),
+        }
     }
 }
 
@@ -464,16 +517,13 @@ fn light_geometry(light: &Light, p: V3) -> (V3, F, M) {
     }
 }
 
-/// The unit vector from `p` to `position`, the distance, and the lanes where it exists.
+/// `lighting::toward`: the unit vector from `p` to `position`, the distance, and the lanes
+/// where it exists.
 #[inline(always)]
 fn toward(position: DVec3, p: V3) -> (V3, F, M) {
     let to = V3::splat(position) - p;
     let d = to.length();
-    (
-        V3::new(to.x / d, to.y / d, to.z / d),
-        d,
-        d.gt(F::splat(0.0)),
-    )
+    ((F::splat(1.0) / d) * to, d, d.gt(F::splat(0.0)))
 }
 
 /// The material of each lane: the one lighting the side of the object it shows.

@@ -111,7 +111,7 @@ fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLan
         Light::Point { position, .. } | Light::Spot { position, .. } => {
             let to = V3::splat(*position) - s.p;
             let d = to.length();
-            (V3::new(to.x / d, to.y / d, to.z / d), d, d.gt(zero))
+            ((F::splat(1.0) / d) * to, d, d.gt(zero))
         }
     };
     // `shadow_ray`: only where the lit normal faces the light (`> 0`, false for NaN).

@@ -75,16 +75,19 @@ fn triangle_surface(
 ) -> Surface {
     let f = face as usize;
     let p = mesh.corners(f).map(|c| c.as_dvec3());
-    let e1 = p[1] - p[0];
-    let e2 = p[2] - p[0];
-    let nc = e1.cross(e2);
-    let nc2 = nc.length_squared();
+    let TrianglePlane {
+        e1,
+        e2,
+        nc,
+        inv_nc2,
+        ng,
+    } = TrianglePlane::of(p);
     let denom = ray.dir.dot(nc);
-    let (t, bary) = if denom != 0.0 && nc2 > 0.0 {
+    let (t, bary) = if denom != 0.0 && ng.is_some() {
         let t = (p[0] - ray.origin).dot(nc) / denom;
         let q = ray.at(t) - p[0];
-        let w1 = q.cross(e2).dot(nc) / nc2;
-        let w2 = e1.cross(q).dot(nc) / nc2;
+        let w1 = q.cross(e2).dot(nc) * inv_nc2;
+        let w2 = e1.cross(q).dot(nc) * inv_nc2;
         (t, clamp_bary(DVec3::new(1.0 - w1 - w2, w1, w2)))
     } else {
         // Parallel in f64 although the f32 test hit it: keep the f32 result.
@@ -92,7 +95,7 @@ fn triangle_surface(
         (hit.t, clamp_bary(DVec3::new(1.0 - u - v, u, v)))
     };
     let pos = bary.x * p[0] + bary.y * p[1] + bary.z * p[2];
-    let ng = nc.try_normalize().unwrap_or(DVec3::Z);
+    let ng = ng.unwrap_or(DVec3::Z);
     let n = if mesh.has_normals() {
         let [a, b, c] = mesh.normal_indices[f];
         [a, b, c].map(|i| mesh.normals[i as usize].as_dvec3())
@@ -123,6 +126,47 @@ fn triangle_surface(
         front: ray.dir.dot(ng) < 0.0,
         corners: Some(Corners { p, n }),
     }
+}
+
+/// What refinement derives from a triangle's corners alone: the edges from corner 0, the
+/// unnormalised normal nc = e1 x e2, 1 / |nc|^2 and the unit normal.
+///
+/// One division serves three uses: 1 / |nc|^2 scales both barycentric weights, and its square
+/// root is 1 / |nc|. Divisions and square roots bound this code in f64 (about 4 cycles per
+/// lane each, `shade_lanes.rs`), so three divisions become one and a multiply-by-reciprocal
+/// each; the results differ from three correctly rounded quotients by at most 2 ulps.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TrianglePlane {
+    pub e1: DVec3,
+    pub e2: DVec3,
+    pub nc: DVec3,
+    pub inv_nc2: f64,
+    /// None for a degenerate triangle (|nc|^2 zero, or its inverse not finite).
+    pub ng: Option<DVec3>,
+}
+
+impl TrianglePlane {
+    #[inline(always)]
+    pub(crate) fn of(p: [DVec3; 3]) -> TrianglePlane {
+        let e1 = p[1] - p[0];
+        let e2 = p[2] - p[0];
+        let nc = e1.cross(e2);
+        let inv_nc2 = 1.0 / nc.length_squared();
+        TrianglePlane {
+            e1,
+            e2,
+            nc,
+            inv_nc2,
+            ng: usable_reciprocal(inv_nc2).then(|| nc * inv_nc2.sqrt()),
+        }
+    }
+}
+
+/// A reciprocal that can scale a vector: finite and positive (false for NaN), glam's test in
+/// `try_normalize`.
+#[inline(always)]
+pub(crate) fn usable_reciprocal(r: f64) -> bool {
+    r > 0.0 && r <= f64::MAX
 }
 
 /// Barycentric weights of a point the f32 test accepted may fall a rounding error outside the

@@ -125,6 +125,16 @@ impl F {
         M(r)
     }
 
+    /// `surface::usable_reciprocal`: glam's `r.is_finite() && r > 0.0` as two compares.
+    /// 0 < r <= MAX is false for NaN and both infinities, so it is the same test. LLVM turns
+    /// `is_finite` (and a compare with infinity) into a class test that AVX-512 code took lane
+    /// by lane through integer registers; a compare with MAX stays a vector compare.
+    #[inline(always)]
+    pub fn usable_reciprocal(self) -> M {
+        self.gt(F::splat(0.0))
+            .and(self.cmp(F::splat(f64::MAX), |r, m| r <= m))
+    }
+
     #[inline(always)]
     pub fn lt(self, o: F) -> M {
         self.cmp(o, |a, b| a < b)
@@ -302,14 +312,7 @@ impl V3 {
     #[inline(always)]
     pub fn try_normalize(self) -> (V3, M) {
         let rcp = F::splat(1.0) / self.length();
-        // glam's `rcp.is_finite() && rcp > 0.0` as two compares: 0 < r <= MAX is false for
-        // NaN and both infinities, so it is the same test. LLVM turns `is_finite` (and a
-        // compare with infinity) into a class test that AVX-512 code took lane by lane
-        // through integer registers; a compare with MAX stays a vector compare.
-        let ok = rcp
-            .gt(F::splat(0.0))
-            .and(rcp.cmp(F::splat(f64::MAX), |r, m| r <= m));
-        (rcp * self, ok)
+        (rcp * self, rcp.usable_reciprocal())
     }
 
     /// Lane-wise `if m { a } else { b }`.
