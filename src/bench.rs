@@ -163,6 +163,11 @@ impl Timing {
     }
 }
 
+/// A table cell: `f` of the figure, or "-" when it was not measured (`--no-process`).
+fn cell<T>(x: Option<T>, f: impl Fn(T) -> String) -> String {
+    x.map_or_else(|| "-".to_string(), f)
+}
+
 /// One finished child process: wall seconds and peak resident set, bytes.
 #[derive(Clone, Copy, Debug)]
 pub struct ProcessRun {
@@ -317,10 +322,19 @@ fn time_processes(mut cmd: impl FnMut() -> Command, runs: usize) -> Result<(Timi
 /// Mitsuba's figures for one case: render alone and whole process.
 struct Mitsuba {
     render: Timing,
-    process: Timing,
+    /// None under `--no-process`.
+    process: Option<Timing>,
 }
 
-fn mitsuba(root: &Path, json: &Path, exr: &Path, spp: u32, runs: usize) -> Result<Mitsuba> {
+/// Mitsuba's timings of one scene; its whole process only when `process` (else None).
+fn mitsuba(
+    root: &Path,
+    json: &Path,
+    exr: &Path,
+    spp: u32,
+    runs: usize,
+    process: bool,
+) -> Result<Mitsuba> {
     let out = Command::new("python3")
         .arg(root.join("benches/mitsuba_time.py"))
         .arg(json)
@@ -342,18 +356,23 @@ fn mitsuba(root: &Path, json: &Path, exr: &Path, spp: u32, runs: usize) -> Resul
         .as_array()
         .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
         .unwrap_or_default();
-    let (process, _) = time_processes(
-        || {
-            let mut c = Command::new("python3");
-            c.arg(root.join("tests/mitsuba/render.py"))
-                .arg(json)
-                .arg("-o")
-                .arg(exr)
-                .args(["--spp", &spp.to_string(), "--sampler", "independent"]);
-            c
-        },
-        runs,
-    )?;
+    let process = if process {
+        let (t, _) = time_processes(
+            || {
+                let mut c = Command::new("python3");
+                c.arg(root.join("tests/mitsuba/render.py"))
+                    .arg(json)
+                    .arg("-o")
+                    .arg(exr)
+                    .args(["--spp", &spp.to_string(), "--sampler", "independent"]);
+                c
+            },
+            runs,
+        )?;
+        Some(t)
+    } else {
+        None
+    };
     Ok(Mitsuba {
         render: Timing::of(seconds),
         process,
@@ -461,7 +480,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             }
         };
         let (process, peak) = if opts.no_process {
-            (Timing::default(), 0)
+            (None, None)
         } else {
             time_processes(
                 || {
@@ -482,7 +501,8 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                     c
                 },
                 opts.runs,
-            )?
+            )
+            .map(|(t, p)| (Some(t), Some(p)))?
         };
         let mitsuba_result = if opts.vs_mitsuba {
             let json = tmp.join(format!("{name}.json"));
@@ -513,7 +533,14 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                 return Err(Error::runtime(Some(&json), "mitsuba_time.py --hdr failed"));
             }
             let exr = tmp.join(format!("{name}-{spp}-mitsuba.exr"));
-            Some(mitsuba(&opts.root, &json, &exr, spp, opts.runs))
+            Some(mitsuba(
+                &opts.root,
+                &json,
+                &exr,
+                spp,
+                opts.runs,
+                !opts.no_process,
+            ))
         } else {
             None
         };
@@ -549,7 +576,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             }
         };
         let mut row = format!(
-            "| {} | {}x{} | {} | {} | {:.3} | {} | {:.1} | {} | {:.0} | {} |",
+            "| {} | {}x{} | {} | {} | {:.3} | {} | {:.1} | {} | {} | {} |",
             name,
             cam.width,
             cam.height,
@@ -558,17 +585,20 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             load_s,
             r.cell(),
             samples / r.median / 1e6,
-            process.cell(),
-            peak as f64 / (1 << 20) as f64,
+            cell(process, |t| t.cell()),
+            cell(peak, |p| format!("{:.0}", p as f64 / (1 << 20) as f64)),
             error
         );
         match m {
             Some(Ok(m)) => row.push_str(&format!(
-                " {} | {} | {:.2} | {:.2} |",
+                " {} | {} | {:.2} | {} |",
                 m.render.cell(),
-                m.process.cell(),
+                cell(m.process, |t| t.cell()),
                 m.render.median / r.median,
-                m.process.median / process.median
+                cell(m.process.zip(process), |(theirs, ours)| format!(
+                    "{:.2}",
+                    theirs.median / ours.median
+                ))
             )),
             Some(Err(e)) => {
                 let e = e.to_string();

@@ -207,3 +207,38 @@ fn changes_no_pixel(flag: &str, values: &[&str], bad: &str) {
     let msg = format!("{flag} {bad}: not one of");
     assert!(String::from_utf8_lossy(&o.stderr).contains(&msg));
 }
+
+/// `bench --scene` prints one row for the file; with `--no-process` the whole-process cells
+/// say "-" (they were not measured), not a zero time, a zero peak or an infinite ratio.
+#[test]
+fn bench_rows_mark_what_was_not_measured() {
+    let scene = tmp("bench.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\nwidth = 8\nheight = 8\n[render]\nspp = 4\n[[objects]]\nshape = \"sphere\"\n",
+    )
+    .unwrap();
+    let o = refshade(&[
+        "bench",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--runs",
+        "1",
+        "--no-process",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let row = out
+        .lines()
+        .find(|l| l.starts_with("| bench |"))
+        .unwrap_or_else(|| panic!("no row for the scene in:\n{out}"));
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    // | scene | resolution | spp | triangles | load | render | M/s | process | peak | error |
+    assert_eq!(cells[2], "8x8", "{row}");
+    assert_eq!(cells[3], "4", "{row}");
+    assert!(
+        cells[6].parse::<f64>().is_err() && cells[6].contains('('),
+        "{row}"
+    );
+    assert_eq!(&cells[8..11], ["-", "-", "-"], "{row}");
+}
