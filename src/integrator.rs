@@ -204,39 +204,50 @@ impl Tracer {
             self.lane_hits.clear();
             self.pending_lanes.clear();
             let lanes = scene.shading_kernel != ShadingKernel::Scalar;
-            for j in 0..m {
-                let hit = self.hits[j];
-                if !hit.is_hit() {
-                    continue;
-                }
-                let i = if first { j as u32 } else { self.active[j] };
-                let object = scene.object_of(hit.prim);
-                if !first || layered {
-                    let path = &mut self.paths[i as usize];
-                    let duplicate = hit.t == path.key.t && object == path.last_object;
-                    path.key = hit.key();
-                    // A ray through a shared edge meets both triangles at the same t: count
-                    // the surface once (hard-cases A2).
-                    if duplicate {
-                        self.next.push(i);
-                        continue;
+            // The first layer of a scene whose every object the lanes shade: each hit goes to
+            // them as it is (the loop below would look up each hit's object to find that).
+            let all_lanes = lanes && !scene.features.scalar_shading;
+            if first && !layered && all_lanes {
+                for (j, hit) in self.hits[..m].iter().enumerate() {
+                    if hit.is_hit() {
+                        self.lane_hits.push((j as u32, j as u32));
                     }
                 }
-                if lanes && shade_lanes::eligible(scene, object) {
-                    self.lane_hits.push((i, j as u32));
-                    continue;
-                }
-                let s = surface(scene, &rays[i as usize], &hit);
-                let mut to = sink!();
-                // Culled back faces are passed through.
-                if settings.back_faces == BackFaces::Cull && !s.front {
-                    to.pass(i);
-                } else if scene.features.shadows {
-                    self.pending.push((i, s));
-                } else {
-                    // Without shadows a surface is shaded at once, never stored.
-                    let c = shading::fragment(scene, &s, &|_| 1.0);
-                    to.take(settings, i, s.object, c);
+            } else {
+                for j in 0..m {
+                    let hit = self.hits[j];
+                    if !hit.is_hit() {
+                        continue;
+                    }
+                    let i = if first { j as u32 } else { self.active[j] };
+                    let object = scene.object_of(hit.prim);
+                    if !first || layered {
+                        let path = &mut self.paths[i as usize];
+                        let duplicate = hit.t == path.key.t && object == path.last_object;
+                        path.key = hit.key();
+                        // A ray through a shared edge meets both triangles at the same t: count
+                        // the surface once (hard-cases A2).
+                        if duplicate {
+                            self.next.push(i);
+                            continue;
+                        }
+                    }
+                    if lanes && shade_lanes::eligible(scene, object) {
+                        self.lane_hits.push((i, j as u32));
+                        continue;
+                    }
+                    let s = surface(scene, &rays[i as usize], &hit);
+                    let mut to = sink!();
+                    // Culled back faces are passed through.
+                    if settings.back_faces == BackFaces::Cull && !s.front {
+                        to.pass(i);
+                    } else if scene.features.shadows {
+                        self.pending.push((i, s));
+                    } else {
+                        // Without shadows a surface is shaded at once, never stored.
+                        let c = shading::fragment(scene, &s, &|_| 1.0);
+                        to.take(settings, i, s.object, c);
+                    }
                 }
             }
             let kernel = scene.shading_kernel;

@@ -94,6 +94,9 @@ pub struct Features {
     /// Some material has alpha < 1.
     pub translucency: bool,
     pub shadows: bool,
+    /// Some object is shaded one hit at a time by the scalar path: an analytic shape, or
+    /// flat or Gouraud shading (lit at the centroid or the corners; `shade_lanes::eligible`).
+    pub scalar_shading: bool,
 }
 
 pub struct Scene {
@@ -294,6 +297,8 @@ fn resolve(file: SceneFile, path: &Path, quality: BuildQuality) -> Result<Scene>
     let features = Features {
         translucency: materials.iter().any(|m| m.alpha() < 1.0),
         shadows: settings.shadows && !lights.is_empty(),
+        scalar_shading: (0..objects.len() as u32)
+            .any(|o| !crate::shade_lanes::object_eligible(&objects[o as usize])),
     };
     Ok(Scene {
         source: path.to_path_buf(),

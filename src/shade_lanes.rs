@@ -23,7 +23,7 @@ use crate::light::{Attenuation, Light};
 use crate::lighting::SpecularModel;
 use crate::power;
 use crate::ray::{Hit, Ray};
-use crate::scene::{Body, Scene};
+use crate::scene::{Body, Object, Scene};
 use crate::shading::{BackFaces, ClampMode, ShadingMode};
 use crate::surface::TrianglePlane;
 use crate::wide::{F, M, N, V3};
@@ -97,7 +97,12 @@ impl ShadingKernel {
 /// Whether hits on `object` are shaded here: mesh objects with Phong or faceted shading.
 #[inline]
 pub fn eligible(scene: &Scene, object: u32) -> bool {
-    let obj = &scene.objects[object as usize];
+    object_eligible(&scene.objects[object as usize])
+}
+
+/// [`eligible`] of an object.
+#[inline]
+pub fn object_eligible(obj: &Object) -> bool {
     matches!(obj.body, Body::Mesh { .. })
         && matches!(obj.shading, ShadingMode::Phong | ShadingMode::Faceted)
 }
