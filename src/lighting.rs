@@ -67,8 +67,8 @@ pub fn light_geometry(light: &Light, p: DVec3) -> Option<(DVec3, f64, f64)> {
 }
 
 /// The unit vector from `p` toward `position` and the distance d (l meaningful where d > 0).
-/// l = (position - p) * (1 / d): one division, not three (glam's `normalize` has this form;
-/// the f64 divider bounds the shading lanes, shade_lanes.rs).
+/// l = (position - p) * (1 / d): one division, not three (glam's `normalize` has this form);
+/// each component is within 2 ulps of the quotient `to / d`.
 #[inline(always)]
 pub fn toward(position: DVec3, p: DVec3) -> (DVec3, f64) {
     let to = position - p;

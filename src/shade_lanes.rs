@@ -5,10 +5,13 @@
 //! oracle: `ShadingKernel::Scalar` renders with it, and tests/shade_lanes.rs compares the two
 //! bit for bit on every scene and kernel.
 //!
-//! Why: per sample the refinement and the lighting model take about ten divisions and five
-//! square roots in f64. A scalar `divsd` issues once every 4 cycles; `vdivpd` on 8 lanes once
-//! every 16, so the lanes halve that floor and make the multiplies and adds around it nearly free
-//! (a 64-spp headline render spent 38 % of its time in these two steps, one hit at a time).
+//! Why: per sample the refinement and the lighting model took about ten divisions and five
+//! square roots in f64 (five and four since the shared reciprocals of `surface::TrianglePlane`
+//! and `lighting::toward`). A scalar `divsd` issues once every 4 cycles; `vdivpd` on 8 lanes
+//! once every 16, so the lanes halve that floor and run the multiplies and adds around it in
+//! SIMD (a 64-spp headline render spent 38 % of its time in these two steps, one hit at a
+//! time). Since then the divider no longer limits them (results/performance.md, session 6:
+//! removing a division and a square root per hit changed nothing measurable).
 //! Moving the data costs as much as the arithmetic: the inputs arrive by gathers
 //! (`gather.rs`), a chunk on one mesh looks the mesh up once, and a chunk of one material
 //! lights with it as constants. Those took the per-hit cost on sphere100k (AVX-512) from

@@ -132,9 +132,10 @@ fn triangle_surface(
 /// unnormalised normal nc = e1 x e2, 1 / |nc|^2 and the unit normal.
 ///
 /// One division serves three uses: 1 / |nc|^2 scales both barycentric weights, and its square
-/// root is 1 / |nc|. Divisions and square roots bound this code in f64 (about 4 cycles per
-/// lane each, `shade_lanes.rs`), so three divisions become one and a multiply-by-reciprocal
-/// each; the results differ from three correctly rounded quotients by at most 2 ulps.
+/// root is 1 / |nc|. An f64 division holds the divider for several cycles per lane (the
+/// shading lanes run 16 at a time, `shade_lanes.rs`), so three divisions become one and a
+/// multiply-by-reciprocal each; the results differ from the correctly rounded quotients by
+/// at most 2 ulps.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct TrianglePlane {
     pub e1: DVec3,
