@@ -297,8 +297,7 @@ fn resolve(file: SceneFile, path: &Path, quality: BuildQuality) -> Result<Scene>
     let features = Features {
         translucency: materials.iter().any(|m| m.alpha() < 1.0),
         shadows: settings.shadows && !lights.is_empty(),
-        scalar_shading: (0..objects.len() as u32)
-            .any(|o| !crate::shade_lanes::object_eligible(&objects[o as usize])),
+        scalar_shading: !objects.iter().all(crate::shade_lanes::object_eligible),
     };
     Ok(Scene {
         source: path.to_path_buf(),
