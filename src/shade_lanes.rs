@@ -528,7 +528,7 @@ fn light_geometry(light: &Light, p: V3) -> (V3, F, M) {
 /// `lighting::toward`: the unit vector from `p` to `position`, the distance, and the lanes
 /// where it exists.
 #[inline(always)]
-fn toward(position: DVec3, p: V3) -> (V3, F, M) {
+pub(crate) fn toward(position: DVec3, p: V3) -> (V3, F, M) {
     let to = V3::splat(position) - p;
     let d = to.length();
     ((F::splat(1.0) / d) * to, d, d.gt(F::splat(0.0)))

@@ -109,9 +109,7 @@ fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLan
             M::splat(true),
         ),
         Light::Point { position, .. } | Light::Spot { position, .. } => {
-            let to = V3::splat(*position) - s.p;
-            let d = to.length();
-            ((F::splat(1.0) / d) * to, d, d.gt(zero))
+            crate::shade_lanes::toward(*position, s.p)
         }
     };
     // `shadow_ray`: only where the lit normal faces the light (`> 0`, false for NaN).
