@@ -29,7 +29,7 @@ use crate::ray::{Hit, Ray};
 use crate::scene::{Body, Object, Scene};
 use crate::shading::{BackFaces, ClampMode, ShadingMode};
 use crate::surface::TrianglePlane;
-use crate::wide::{F, M, N, V3};
+use crate::wide::{Arrays, F, Lanes, M, N, V3};
 use glam::{DVec3, DVec4};
 
 pub use crate::wide::N as LANES;
@@ -142,7 +142,7 @@ pub fn refine(
         ShadingKernel::Avx512 => unsafe { x86::refine_avx512(scene, rays, hits, items) },
         #[cfg(target_arch = "x86_64")]
         ShadingKernel::Avx2 => unsafe { x86::refine_avx2(scene, rays, hits, items) },
-        _ => refine_lanes(Loops, scene, rays, hits, items),
+        _ => refine_lanes::<_, Arrays>(Loops, scene, rays, hits, items),
     }
 }
 
@@ -161,7 +161,7 @@ pub fn shade(
         ShadingKernel::Avx512 => unsafe { x86::shade_avx512(scene, s, visibility) },
         #[cfg(target_arch = "x86_64")]
         ShadingKernel::Avx2 => unsafe { x86::shade_avx2(scene, s, visibility) },
-        _ => shade_lanes(scene, s, visibility),
+        _ => shade_lanes::<Arrays>(scene, s, visibility),
     }
 }
 
@@ -169,6 +169,7 @@ pub fn shade(
 mod x86 {
     use super::*;
     use crate::gather::x86::Avx512;
+    use crate::wide;
 
     #[target_feature(enable = "avx2")]
     pub(super) fn refine_avx2(
@@ -177,7 +178,7 @@ mod x86 {
         hits: &[Hit],
         items: &[(u32, u32)],
     ) -> SurfaceLanes {
-        refine_lanes(Loops, scene, rays, hits, items)
+        refine_lanes::<_, Arrays>(Loops, scene, rays, hits, items)
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
@@ -189,17 +190,17 @@ mod x86 {
     ) -> SurfaceLanes {
         // SAFETY: this function has AVX-512 F and DQ, and its callers check the CPU does.
         let g = unsafe { Avx512::new() };
-        refine_lanes(g, scene, rays, hits, items)
+        refine_lanes::<_, wide::Avx512>(g, scene, rays, hits, items)
     }
 
     #[target_feature(enable = "avx2")]
     pub(super) fn shade_avx2(scene: &Scene, s: &SurfaceLanes, vis: Option<&[f64]>) -> [DVec4; N] {
-        shade_lanes(scene, s, vis)
+        shade_lanes::<Arrays>(scene, s, vis)
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
     pub(super) fn shade_avx512(scene: &Scene, s: &SurfaceLanes, vis: Option<&[f64]>) -> [DVec4; N] {
-        shade_lanes(scene, s, vis)
+        shade_lanes::<wide::Avx512>(scene, s, vis)
     }
 }
 
@@ -338,7 +339,7 @@ fn gather<G: Gather>(
 
 /// `surface::triangle_surface` over lanes.
 #[inline(always)]
-fn refine_lanes<G: Gather>(
+fn refine_lanes<G: Gather, L: Lanes>(
     gat: G,
     scene: &Scene,
     rays: &[Ray],
@@ -346,8 +347,8 @@ fn refine_lanes<G: Gather>(
     items: &[(u32, u32)],
 ) -> SurfaceLanes {
     let g = gather(gat, scene, rays, hits, items);
-    let [p0, p1, p2] = g.p;
-    let (o, d) = (g.o, g.d);
+    let [p0, p1, p2]: [V3<L>; 3] = [g.p[0].to(), g.p[1].to(), g.p[2].to()];
+    let (o, d): (V3<L>, V3<L>) = (g.o.to(), g.d.to());
     let one = F::splat(1.0);
     let zero_f = F::splat(0.0);
 
@@ -363,7 +364,7 @@ fn refine_lanes<G: Gather>(
         ng,
     } = match g.one_face {
         Some(c) => PlaneLanes::splat(TrianglePlane::of(c)),
-        None => PlaneLanes::of(g.p),
+        None => PlaneLanes::of([p0, p1, p2]),
     };
     let denom = d.dot(nc);
     let solved = denom.ne(zero_f).and(plane_ok);
@@ -372,16 +373,17 @@ fn refine_lanes<G: Gather>(
     let w1 = q.cross(e2).dot(nc) * inv_nc2;
     let w2 = e1.cross(q).dot(nc) * inv_nc2;
     // Parallel in f64 although the f32 test hit it: the f32 weights.
-    let w1 = F::select(solved, w1, g.u);
-    let w2 = F::select(solved, w2, g.v);
+    let w1 = F::select(solved, w1, g.u.to());
+    let w2 = F::select(solved, w2, g.v.to());
     let bary = clamp_bary(V3::new((one - w1) - w2, w1, w2));
 
     let pos = (bary.x * p0 + bary.y * p1) + bary.z * p2;
+    let gn: [V3<L>; 3] = [g.n[0].to(), g.n[1].to(), g.n[2].to()];
     let [n0, n1, n2] = if g.all_normals {
-        g.n
+        gn
     } else {
-        let [n0, n1, n2] = g.n;
-        let m = g.has_normals;
+        let [n0, n1, n2] = gn;
+        let m = g.has_normals.to();
         [
             V3::select(m, n0, ng),
             V3::select(m, n1, ng),
@@ -394,27 +396,27 @@ fn refine_lanes<G: Gather>(
         len: items.len(),
         ray: g.ray,
         object: g.object,
-        p: pos,
-        ng,
-        ns,
-        front: d.dot(ng).lt(zero_f),
+        p: pos.to(),
+        ng: ng.to(),
+        ns: ns.to(),
+        front: d.dot(ng).lt(zero_f).to(),
     }
 }
 
 /// `surface::TrianglePlane` over lanes, the unit normal already `unwrap_or(Z)`.
-struct PlaneLanes {
-    e1: V3,
-    e2: V3,
-    nc: V3,
-    inv_nc2: F,
+struct PlaneLanes<L: Lanes> {
+    e1: V3<L>,
+    e2: V3<L>,
+    nc: V3<L>,
+    inv_nc2: F<L>,
     /// Lanes whose triangle is not degenerate.
-    ok: M,
-    ng: V3,
+    ok: M<L>,
+    ng: V3<L>,
 }
 
-impl PlaneLanes {
+impl<L: Lanes> PlaneLanes<L> {
     #[inline(always)]
-    fn of([p0, p1, p2]: [V3; 3]) -> PlaneLanes {
+    fn of([p0, p1, p2]: [V3<L>; 3]) -> PlaneLanes<L> {
         let e1 = p1 - p0;
         let e2 = p2 - p0;
         let nc = e1.cross(e2);
@@ -431,7 +433,7 @@ impl PlaneLanes {
     }
 
     #[inline(always)]
-    fn splat(t: TrianglePlane) -> PlaneLanes {
+    fn splat(t: TrianglePlane) -> PlaneLanes<L> {
         PlaneLanes {
             e1: V3::splat(t.e1),
             e2: V3::splat(t.e2),
@@ -446,9 +448,9 @@ impl PlaneLanes {
 /// `surface::clamp_bary` over lanes: the rare lanes outside the triangle are clamped and
 /// renormalised (computed only when some lane needs it).
 #[inline(always)]
-fn clamp_bary(b: V3) -> V3 {
+fn clamp_bary<L: Lanes>(b: V3<L>) -> V3<L> {
     let min = b.x.lt_or(b.y).lt_or(b.z);
-    let inside = min.cmp(F::splat(0.0), |m, z| m >= z);
+    let inside = min.ge(F::splat(0.0));
     if !inside.inv().any() {
         return b;
     }
@@ -467,25 +469,25 @@ fn clamp_bary(b: V3) -> V3 {
 /// Lanes of the x^s of `power::pow`: the same products by repeated squaring when every lane
 /// has the same integer exponent, else lane by lane.
 #[inline(always)]
-fn pow(x: F, s: F) -> F {
-    let s0 = s.0[0];
+fn pow<L: Lanes>(x: F<L>, s: &[f64; N]) -> F<L> {
+    let s0 = s[0];
     match power::squaring_exponent(s0) {
-        Some(n) if s.0.iter().all(|e| e.to_bits() == s0.to_bits()) => {
+        Some(n) if s.iter().all(|e| e.to_bits() == s0.to_bits()) => {
             power::powi(x, F::splat(1.0), n)
         }
         _ => {
-            let mut r = x;
-            for (r, &e) in r.0.iter_mut().zip(&s.0) {
+            let mut r = x.to_array();
+            for (r, &e) in r.iter_mut().zip(s) {
                 *r = power::pow(*r, e);
             }
-            r
+            F::from_array(r)
         }
     }
 }
 
 /// `Attenuation::factor` over lanes.
 #[inline(always)]
-fn attenuation(a: &Attenuation, d: F) -> F {
+fn attenuation<L: Lanes>(a: &Attenuation, d: F<L>) -> F<L> {
     if *a == Attenuation::NONE {
         return F::splat(1.0);
     }
@@ -496,7 +498,7 @@ fn attenuation(a: &Attenuation, d: F) -> F {
 /// `lighting::light_geometry` over lanes: direction to the light, att * spot, and the lanes
 /// where the direction exists (the light is not at the point).
 #[inline(always)]
-fn light_geometry(light: &Light, p: V3) -> (V3, F, M) {
+fn light_geometry<L: Lanes>(light: &Light, p: V3<L>) -> (V3<L>, F<L>, M<L>) {
     match light {
         Light::Directional { to_light, .. } => {
             (V3::splat(*to_light), F::splat(1.0), M::splat(true))
@@ -518,7 +520,7 @@ fn light_geometry(light: &Light, p: V3) -> (V3, F, M) {
             let (l, d, ok) = toward(*position, p);
             let cos_phi = (-l).dot(V3::splat(cone.direction));
             let inside = cos_phi.lt(F::splat(cone.cos_cutoff)).inv();
-            let falloff = pow(cos_phi.max0(), F::splat(cone.exponent));
+            let falloff = pow(cos_phi.max0(), &[cone.exponent; N]);
             let spot = F::select(inside, falloff, F::splat(0.0));
             (l, attenuation(a, d) * spot, ok)
         }
@@ -528,7 +530,7 @@ fn light_geometry(light: &Light, p: V3) -> (V3, F, M) {
 /// `lighting::toward`: the unit vector from `p` to `position`, the distance, and the lanes
 /// where it exists.
 #[inline(always)]
-pub(crate) fn toward(position: DVec3, p: V3) -> (V3, F, M) {
+pub(crate) fn toward<L: Lanes>(position: DVec3, p: V3<L>) -> (V3<L>, F<L>, M<L>) {
     let to = V3::splat(position) - p;
     let d = to.length();
     ((F::splat(1.0) / d) * to, d, d.gt(F::splat(0.0)))
@@ -536,20 +538,24 @@ pub(crate) fn toward(position: DVec3, p: V3) -> (V3, F, M) {
 
 /// The material of each lane: the one lighting the side of the object it shows.
 #[derive(Clone, Copy)]
-struct MaterialLanes {
-    em: V3,
-    ka: V3,
-    kd: V3,
-    ks: V3,
-    shininess: F,
-    alpha: F,
-    faceted: M,
+struct MaterialLanes<L: Lanes> {
+    em: V3<L>,
+    ka: V3<L>,
+    kd: V3<L>,
+    ks: V3<L>,
+    shininess: [f64; N],
+    alpha: [f64; N],
+    faceted: M<L>,
 }
 
 /// `shading::fragment` for Phong and faceted shading (with `lighting::shade` inlined) over
 /// lanes.
 #[inline(always)]
-fn shade_lanes(scene: &Scene, s: &SurfaceLanes, visibility: Option<&[f64]>) -> [DVec4; N] {
+fn shade_lanes<L: Lanes>(
+    scene: &Scene,
+    s: &SurfaceLanes,
+    visibility: Option<&[f64]>,
+) -> [DVec4; N] {
     let material = |k: usize| {
         let obj = &scene.objects[s.object[k] as usize];
         let m = &scene.materials[scene.material_for(obj, s.front.get(k))];
@@ -558,7 +564,8 @@ fn shade_lanes(scene: &Scene, s: &SurfaceLanes, visibility: Option<&[f64]>) -> [
     // Usually every lane shows one side of one object: one material, broadcast. The lighting
     // is written out twice, so the usual case reads it as constants (and `pow` sees one
     // exponent) and the other gathers it lane by lane.
-    let uniform = (1..N).all(|k| s.object[k] == s.object[0] && s.front.0[k] == s.front.0[0]);
+    let front = s.front.bits();
+    let uniform = s.object.iter().all(|&o| o == s.object[0]) && (front == 0 || front == 0xffff);
     if uniform {
         let (m, f) = material(0);
         let mat = MaterialLanes {
@@ -566,46 +573,50 @@ fn shade_lanes(scene: &Scene, s: &SurfaceLanes, visibility: Option<&[f64]>) -> [
             ka: V3::splat(m.ambient.truncate()),
             kd: V3::splat(m.diffuse.truncate()),
             ks: V3::splat(m.specular.truncate()),
-            shininess: F::splat(m.shininess),
-            alpha: F::splat(m.alpha()),
+            shininess: [m.shininess; N],
+            alpha: [m.alpha(); N],
             faceted: M::splat(f),
         };
-        light_lanes(scene, s, &mat, visibility)
+        light_lanes::<L>(scene, s, &mat, visibility)
     } else {
-        let zero = V3::splat(DVec3::ZERO);
-        let mut mat = MaterialLanes {
-            em: zero,
-            ka: zero,
-            kd: zero,
-            ks: zero,
-            shininess: F::splat(0.0),
-            alpha: F::splat(0.0),
-            faceted: M::splat(false),
-        };
+        let zero = V3::<Arrays>::splat(DVec3::ZERO);
+        let (mut em, mut ka, mut kd, mut ks) = (zero, zero, zero, zero);
+        let (mut shininess, mut alpha, mut faceted) = ([0.0; N], [0.0; N], 0);
         for k in 0..N {
             let (m, f) = material(k);
-            mat.em.set(k, m.emission.truncate());
-            mat.ka.set(k, m.ambient.truncate());
-            mat.kd.set(k, m.diffuse.truncate());
-            mat.ks.set(k, m.specular.truncate());
-            mat.shininess.0[k] = m.shininess;
-            mat.alpha.0[k] = m.alpha();
-            mat.faceted.set(k, f);
+            em.set(k, m.emission.truncate());
+            ka.set(k, m.ambient.truncate());
+            kd.set(k, m.diffuse.truncate());
+            ks.set(k, m.specular.truncate());
+            shininess[k] = m.shininess;
+            alpha[k] = m.alpha();
+            faceted |= (f as u32) << k;
         }
-        light_lanes(scene, s, &mat, visibility)
+        let mat = MaterialLanes {
+            em: em.to(),
+            ka: ka.to(),
+            kd: kd.to(),
+            ks: ks.to(),
+            shininess,
+            alpha,
+            faceted: M::from_bits(faceted),
+        };
+        light_lanes::<L>(scene, s, &mat, visibility)
     }
 }
 
 /// The lighting model of [`shade_lanes`] with each lane's material.
 #[inline(always)]
-fn light_lanes(
+fn light_lanes<L: Lanes>(
     scene: &Scene,
     s: &SurfaceLanes,
-    mat: &MaterialLanes,
+    mat: &MaterialLanes<L>,
     visibility: Option<&[f64]>,
 ) -> [DVec4; N] {
     let settings = &scene.settings;
-    let zero = V3::splat(DVec3::ZERO);
+    let zero = V3::<L>::splat(DVec3::ZERO);
+    let (p, ng, ns, front): (V3<L>, V3<L>, V3<L>, M<L>) =
+        (s.p.to(), s.ng.to(), s.ns.to(), s.front.to());
     let MaterialLanes {
         em,
         ka,
@@ -616,11 +627,10 @@ fn light_lanes(
         faceted,
     } = *mat;
     let zero_f = F::splat(0.0);
-    let n = V3::select(faceted, s.ng, s.ns);
-    let (v, v_ok) = (V3::splat(scene.camera.eye) - s.p).try_normalize();
+    let n = V3::select(faceted, ng, ns);
+    let (v, v_ok) = (V3::splat(scene.camera.eye) - p).try_normalize();
     let v = V3::select(v_ok, v, n);
-    let flip = s
-        .front
+    let flip = front
         .inv()
         .and(M::splat(settings.back_faces == BackFaces::TwoSided));
     let n = V3::select(flip, -n, n);
@@ -628,7 +638,7 @@ fn light_lanes(
     let mut c = em + V3::splat(settings.global_ambient.truncate()) * ka;
     let n_lights = scene.lights.len();
     for (li, light) in scene.lights.iter().enumerate() {
-        let (l, scale, ok) = light_geometry(light, s.p);
+        let (l, scale, ok) = light_geometry(light, p);
         let colors = light.colors();
         let (la, ld, ls) = (
             V3::splat(colors.ambient.truncate()),
@@ -649,7 +659,7 @@ fn light_lanes(
             }
             SpecularModel::Phong => ((F::splat(2.0) * n_dot_l) * n - l).dot(v),
         };
-        let specular = ((scale * pow(cos.max0(), shininess)) * ks) * ls;
+        let specular = ((scale * pow(cos.max0(), &shininess)) * ks) * ls;
         let adds = lit.and(diffuse.ne(zero).or(specular.ne(zero)));
         let add = match visibility {
             None => diffuse + specular,
@@ -658,14 +668,15 @@ fn light_lanes(
                 for (k, f) in f.iter_mut().enumerate().take(s.len) {
                     *f = vis[k * n_lights + li];
                 }
-                F(f) * (diffuse + specular)
+                F::from_array(f) * (diffuse + specular)
             }
         };
         c = V3::select(adds, c + add, c);
     }
+    let c = c.to::<Arrays>();
     let mut out = [DVec4::ZERO; N];
     for (k, o) in out.iter_mut().enumerate() {
-        let rgba = c.lane(k).extend(alpha.0[k]);
+        let rgba = c.lane(k).extend(alpha[k]);
         *o = if settings.clamp == ClampMode::Lit {
             crate::shading::clamp01(rgba)
         } else {

@@ -14,7 +14,7 @@ use crate::light::Light;
 use crate::scene::Scene;
 use crate::shade_lanes::{ShadingKernel, SurfaceLanes};
 use crate::shading::{BackFaces, ShadingMode};
-use crate::wide::{F, M, N, V3};
+use crate::wide::{Arrays, F, Lanes, M, N, V3};
 
 /// The shadow rays toward one light of the lanes of a [`SurfaceLanes`]: lane `k` casts a ray
 /// when bit `k` of `cast` is set, from `origin` along `dir` up to `t_max`.
@@ -41,7 +41,7 @@ pub fn shadow_rays(
         ShadingKernel::Avx512 => unsafe { x86::rays_avx512(scene, s, light, cull) },
         #[cfg(target_arch = "x86_64")]
         ShadingKernel::Avx2 => unsafe { x86::rays_avx2(scene, s, light, cull) },
-        _ => rays(scene, s, light, cull),
+        _ => rays::<Arrays>(scene, s, light, cull),
     }
 }
 
@@ -56,7 +56,7 @@ mod x86 {
         light: &Light,
         cull: bool,
     ) -> ShadowLanes {
-        rays(scene, s, light, cull)
+        rays::<Arrays>(scene, s, light, cull)
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
@@ -66,14 +66,16 @@ mod x86 {
         light: &Light,
         cull: bool,
     ) -> ShadowLanes {
-        rays(scene, s, light, cull)
+        rays::<crate::wide::Avx512>(scene, s, light, cull)
     }
 }
 
 /// [`shadow_rays`]' body, compiled into each entry point.
 #[inline(always)]
-fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLanes {
-    let zero = F::splat(0.0);
+fn rays<L: Lanes>(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLanes {
+    let zero = F::<L>::splat(0.0);
+    let (p, ng, ns, front): (V3<L>, V3<L>, V3<L>, M<L>) =
+        (s.p.to(), s.ng.to(), s.ns.to(), s.front.to());
     // The lit normal (`shading::lit_normal`): the face normal for faceted objects, the
     // interpolated one otherwise, flipped on back faces of two-sided lighting.
     let faceted_of = |k: usize| scene.objects[s.object[k] as usize].shading == ShadingMode::Faceted;
@@ -92,10 +94,9 @@ fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLan
     } else {
         (1 << s.len) - 1
     };
-    let present = if cull { s.front.bits() & lanes } else { lanes };
-    let n = V3::select(faceted, s.ng, s.ns);
-    let flip = s
-        .front
+    let present = if cull { front.bits() & lanes } else { lanes };
+    let n = V3::select(faceted, ng, ns);
+    let flip = front
         .inv()
         .and(M::splat(scene.settings.back_faces == BackFaces::TwoSided));
     let n = V3::select(flip, -n, n);
@@ -109,18 +110,17 @@ fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLan
             M::splat(true),
         ),
         Light::Point { position, .. } | Light::Spot { position, .. } => {
-            crate::shade_lanes::toward(*position, s.p)
+            crate::shade_lanes::toward(*position, p)
         }
     };
     // `shadow_ray`: only where the lit normal faces the light (`> 0`, false for NaN).
     let cast = ok.and(n.dot(l).gt(zero));
-    let side = F::select(s.ng.dot(l).lt(zero), F::splat(-1.0), F::splat(1.0));
-    let p = s.p;
-    let (ax, ay, az) = (p.x.map(f64::abs), p.y.map(f64::abs), p.z.map(f64::abs));
+    let side = F::select(ng.dot(l).lt(zero), F::splat(-1.0), F::splat(1.0));
+    let (ax, ay, az) = (p.x.abs(), p.y.abs(), p.z.abs());
     // DVec3::max_element: max(max(x, y), z) with `if a > b { a } else { b }`.
     let m = ax.gt_or(ay).gt_or(az);
     let scale = (side * F::splat(SHADOW_OFFSET)) * (F::splat(1.0) + m);
-    let origin = p + V3::new(scale * s.ng.x, scale * s.ng.y, scale * s.ng.z);
+    let origin = p + V3::new(scale * ng.x, scale * ng.y, scale * ng.z);
     // `dist.is_finite()`: a distance is at least 0, infinite or NaN, so `< inf` is the same
     // test, and a vector compare (LLVM's `is_finite` ran lane by lane in integer registers).
     let finite = dist.lt(F::splat(f64::INFINITY));
@@ -129,9 +129,9 @@ fn rays(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLan
     let t_max = F::select(finite, F::splat(1.0), F::splat(f64::INFINITY));
     ShadowLanes {
         cast: cast.bits() & present,
-        origin,
-        dir,
-        t_max,
+        origin: origin.to(),
+        dir: dir.to(),
+        t_max: t_max.to(),
     }
 }
 
