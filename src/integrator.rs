@@ -440,7 +440,7 @@ impl<'a> Sink<'a> {
         let cull = settings.back_faces == BackFaces::Cull;
         for (k, &c) in colors.iter().enumerate().take(sl.len) {
             let i = sl.ray[k];
-            if cull && !sl.front.get(k) {
+            if cull && sl.front >> k & 1 == 0 {
                 self.pass(i);
             } else {
                 self.take(settings, i, sl.object[k], c);

@@ -121,7 +121,8 @@ pub struct SurfaceLanes {
     pub p: V3,
     pub ng: V3,
     pub ns: V3,
-    pub front: M,
+    /// Bit `k` set where lane `k` sees the front face.
+    pub front: u32,
 }
 
 /// The surface records of `items` (at most [`LANES`], each `(ray index into rays, index into
@@ -399,7 +400,7 @@ fn refine_lanes<G: Gather, L: Lanes>(
         p: pos.to(),
         ng: ng.to(),
         ns: ns.to(),
-        front: d.dot(ng).lt(zero_f).to(),
+        front: d.dot(ng).lt(zero_f).bits(),
     }
 }
 
@@ -558,13 +559,13 @@ fn shade_lanes<L: Lanes>(
 ) -> [DVec4; N] {
     let material = |k: usize| {
         let obj = &scene.objects[s.object[k] as usize];
-        let m = &scene.materials[scene.material_for(obj, s.front.get(k))];
+        let m = &scene.materials[scene.material_for(obj, s.front >> k & 1 != 0)];
         (m, obj.shading == ShadingMode::Faceted)
     };
     // Usually every lane shows one side of one object: one material, broadcast. The lighting
     // is written out twice, so the usual case reads it as constants (and `pow` sees one
     // exponent) and the other gathers it lane by lane.
-    let front = s.front.bits();
+    let front = s.front;
     let uniform = s.object.iter().all(|&o| o == s.object[0]) && (front == 0 || front == 0xffff);
     if uniform {
         let (m, f) = material(0);
@@ -616,7 +617,7 @@ fn light_lanes<L: Lanes>(
     let settings = &scene.settings;
     let zero = V3::<L>::splat(DVec3::ZERO);
     let (p, ng, ns, front): (V3<L>, V3<L>, V3<L>, M<L>) =
-        (s.p.to(), s.ng.to(), s.ns.to(), s.front.to());
+        (s.p.to(), s.ng.to(), s.ns.to(), M::from_bits(s.front));
     let MaterialLanes {
         em,
         ka,

@@ -75,7 +75,7 @@ mod x86 {
 fn rays<L: Lanes>(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) -> ShadowLanes {
     let zero = F::<L>::splat(0.0);
     let (p, ng, ns, front): (V3<L>, V3<L>, V3<L>, M<L>) =
-        (s.p.to(), s.ng.to(), s.ns.to(), s.front.to());
+        (s.p.to(), s.ng.to(), s.ns.to(), M::from_bits(s.front));
     // The lit normal (`shading::lit_normal`): the face normal for faceted objects, the
     // interpolated one otherwise, flipped on back faces of two-sided lighting.
     let faceted_of = |k: usize| scene.objects[s.object[k] as usize].shading == ShadingMode::Faceted;

@@ -254,7 +254,7 @@ fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
                 assert_eq!(sl.p.lane(lane), s.p, "{ctx}: p");
                 assert_eq!(sl.ng.lane(lane), s.ng, "{ctx}: ng");
                 assert_eq!(sl.ns.lane(lane), s.ns, "{ctx}: ns");
-                assert_eq!(sl.front.get(lane), s.front, "{ctx}: front");
+                assert_eq!(sl.front >> lane & 1 != 0, s.front, "{ctx}: front");
                 let c = shading::fragment(scene, &s, &|l| vis_of(r, l));
                 let same =
                     c.to_array().map(f64::to_bits) == colors[lane].to_array().map(f64::to_bits);
