@@ -65,6 +65,10 @@ pub trait Lanes: Copy {
     fn select(m: Self::K, a: Self::R, b: Self::R) -> Self::R;
     /// The mask of the lanes whose bit is set in `b`.
     fn mask(b: u32) -> Self::K;
+    /// Every lane `b`.
+    fn splat_mask(b: bool) -> Self::K;
+    /// Whether some lane is true.
+    fn any(m: Self::K) -> bool;
     /// Lane `i` in bit `i`.
     fn bits(m: Self::K) -> u32;
     fn and(a: Self::K, b: Self::K) -> Self::K;
@@ -231,7 +235,7 @@ impl F<Arrays> {
 impl<L: Lanes> M<L> {
     #[inline(always)]
     pub fn splat(b: bool) -> M<L> {
-        M(L::mask(if b { u32::MAX } else { 0 }))
+        M(L::splat_mask(b))
     }
 
     /// The lanes whose bit is set in `b`.
@@ -270,7 +274,7 @@ impl<L: Lanes> M<L> {
 
     #[inline(always)]
     pub fn any(self) -> bool {
-        self.bits() != 0
+        L::any(self.0)
     }
 
     /// Bit `i` set where lane `i` is true.
@@ -386,8 +390,9 @@ impl Lanes for Arrays {
     fn ne(a: [f64; N], b: [f64; N]) -> [i64; N] {
         zip(a, b, |x, y| -((x != y) as i64))
     }
-    /// A bitwise blend: written as `if`, LLVM turned some of these selects into a branch
-    /// per lane around the operand's arithmetic.
+    /// A bitwise blend: written as an `if`, LLVM turned some of these selects into a branch
+    /// per lane around the operand's arithmetic (a 64-spp render where every ray hits took
+    /// 1.10x as long with the AVX2 lanes, paired).
     #[inline(always)]
     fn select(m: [i64; N], a: [f64; N], b: [f64; N]) -> [f64; N] {
         let mut r = [0.0; N];
@@ -404,6 +409,14 @@ impl Lanes for Arrays {
             r[i] = -((b >> i & 1) as i64);
         }
         r
+    }
+    #[inline(always)]
+    fn splat_mask(b: bool) -> [i64; N] {
+        [-(b as i64); N]
+    }
+    #[inline(always)]
+    fn any(m: [i64; N]) -> bool {
+        m.iter().fold(0, |a, &b| a | b) != 0
     }
     #[inline(always)]
     fn bits(m: [i64; N]) -> u32 {
@@ -560,6 +573,15 @@ mod x86 {
         #[inline(always)]
         fn mask(b: u32) -> [__mmask8; 2] {
             [b as u8, (b >> 8) as u8]
+        }
+        #[inline(always)]
+        fn splat_mask(b: bool) -> [__mmask8; 2] {
+            let k = if b { u8::MAX } else { 0 };
+            [k, k]
+        }
+        #[inline(always)]
+        fn any(m: [__mmask8; 2]) -> bool {
+            m[0] | m[1] != 0
         }
         #[inline(always)]
         fn bits(m: [__mmask8; 2]) -> u32 {
