@@ -256,9 +256,7 @@ impl Tracer {
                 if scene.features.shadows {
                     self.pending_lanes.push(sl);
                 } else {
-                    let colors = shade_lanes::shade(kernel, scene, &sl, None);
-                    let mut to = sink!();
-                    to.take_lanes(settings, &sl, &colors);
+                    sink!().shade_lanes(scene, &sl, None);
                 }
             }
             if scene.features.shadows {
@@ -274,8 +272,7 @@ impl Tracer {
                 for (c, sl) in self.pending_lanes.iter().enumerate() {
                     let start = base + c * LANES * n_lights;
                     let vis = &self.visibility[start..start + LANES * n_lights];
-                    let colors = shade_lanes::shade(kernel, scene, sl, Some(vis));
-                    to.take_lanes(settings, sl, &colors);
+                    to.shade_lanes(scene, sl, Some(vis));
                 }
             }
             self.next.sort_unstable();
@@ -433,6 +430,33 @@ impl<'a> Sink<'a> {
             }
             Sink::Paths(_, next) => next.push(i),
         }
+    }
+
+    /// Shades the lanes of `sl` (`visibility` as [`shade_lanes::shade`]'s) and takes their
+    /// colours. In the first layer, when no lane is culled, the lanes resolve the rays that end
+    /// there themselves ([`shade_lanes::shade_first`]).
+    fn shade_lanes(&mut self, scene: &Scene, sl: &SurfaceLanes, visibility: Option<&[f64]>) {
+        let settings = &scene.settings;
+        let kernel = scene.shading_kernel;
+        let all = if sl.len >= 32 {
+            u32::MAX
+        } else {
+            (1 << sl.len) - 1
+        };
+        let culled = settings.back_faces == BackFaces::Cull && sl.front & all != all;
+        if let (Sink::First { out, .. }, false) = (&mut *self, culled) {
+            match shade_lanes::shade_first(kernel, scene, sl, visibility) {
+                shade_lanes::Shaded::Resolved(r) => {
+                    for (&i, r) in sl.ray.iter().zip(r).take(sl.len) {
+                        out[i as usize] = r;
+                    }
+                }
+                shade_lanes::Shaded::Colors(c) => self.take_lanes(settings, sl, &c),
+            }
+            return;
+        }
+        let colors = shade_lanes::shade(kernel, scene, sl, visibility);
+        self.take_lanes(settings, sl, &colors);
     }
 
     /// [`Sink::take`] for each lane of `sl` (a culled back face is passed through).

@@ -156,13 +156,48 @@ pub fn shade(
     s: &SurfaceLanes,
     visibility: Option<&[f64]>,
 ) -> [DVec4; N] {
+    match shade_with(kernel, scene, s, visibility, false) {
+        Shaded::Colors(c) => c,
+        Shaded::Resolved(_) => unreachable!("resolved only when asked"),
+    }
+}
+
+/// What [`shade_first`] gives.
+pub enum Shaded {
+    /// The fragment colours, as [`shade`] gives them.
+    Colors([DVec4; N]),
+    /// Every lane's final result: its ray starts its path at this surface and ends there
+    /// (`integrator`'s `composite` over `Path::START`, then `Path::resolve`, with the same
+    /// operations), so it is the ray's result.
+    Resolved([DVec4; N]),
+}
+
+/// [`shade`] for lanes in the first layer: when every lane's ray ends at its surface (the
+/// fragment is opaque after compositing, or the depth limit is 1), the resolved results; else
+/// the colours. Culled lanes must not be passed (their rays go on untouched).
+pub fn shade_first(
+    kernel: ShadingKernel,
+    scene: &Scene,
+    s: &SurfaceLanes,
+    visibility: Option<&[f64]>,
+) -> Shaded {
+    shade_with(kernel, scene, s, visibility, true)
+}
+
+fn shade_with(
+    kernel: ShadingKernel,
+    scene: &Scene,
+    s: &SurfaceLanes,
+    visibility: Option<&[f64]>,
+    first: bool,
+) -> Shaded {
     match kernel {
         // SAFETY: as in `refine`.
         #[cfg(target_arch = "x86_64")]
-        ShadingKernel::Avx512 => unsafe { x86::shade_avx512(scene, s, visibility) },
+        ShadingKernel::Avx512 => unsafe { x86::shade_avx512(scene, s, visibility, first) },
         #[cfg(target_arch = "x86_64")]
-        ShadingKernel::Avx2 => unsafe { x86::shade_avx2(scene, s, visibility) },
-        _ => shade_lanes::<Arrays>(scene, s, visibility),
+        ShadingKernel::Avx2 => unsafe { x86::shade_avx2(scene, s, visibility, first) },
+        _ => shade_lanes::<Arrays>(scene, s, visibility, first),
     }
 }
 
@@ -195,13 +230,23 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx2")]
-    pub(super) fn shade_avx2(scene: &Scene, s: &SurfaceLanes, vis: Option<&[f64]>) -> [DVec4; N] {
-        shade_lanes::<Arrays>(scene, s, vis)
+    pub(super) fn shade_avx2(
+        scene: &Scene,
+        s: &SurfaceLanes,
+        vis: Option<&[f64]>,
+        first: bool,
+    ) -> Shaded {
+        shade_lanes::<Arrays>(scene, s, vis, first)
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-    pub(super) fn shade_avx512(scene: &Scene, s: &SurfaceLanes, vis: Option<&[f64]>) -> [DVec4; N] {
-        shade_lanes::<wide::Avx512>(scene, s, vis)
+    pub(super) fn shade_avx512(
+        scene: &Scene,
+        s: &SurfaceLanes,
+        vis: Option<&[f64]>,
+        first: bool,
+    ) -> Shaded {
+        shade_lanes::<wide::Avx512>(scene, s, vis, first)
     }
 }
 
@@ -556,7 +601,8 @@ fn shade_lanes<L: Lanes>(
     scene: &Scene,
     s: &SurfaceLanes,
     visibility: Option<&[f64]>,
-) -> [DVec4; N] {
+    first: bool,
+) -> Shaded {
     let material = |k: usize| {
         let obj = &scene.objects[s.object[k] as usize];
         let m = &scene.materials[scene.material_for(obj, s.front >> k & 1 != 0)];
@@ -578,7 +624,7 @@ fn shade_lanes<L: Lanes>(
             alpha: [m.alpha(); N],
             faceted: M::splat(f),
         };
-        light_lanes::<L>(scene, s, &mat, visibility)
+        light_lanes::<L>(scene, s, &mat, visibility, first)
     } else {
         let zero = V3::<Arrays>::splat(DVec3::ZERO);
         let (mut em, mut ka, mut kd, mut ks) = (zero, zero, zero, zero);
@@ -602,7 +648,7 @@ fn shade_lanes<L: Lanes>(
             alpha,
             faceted: M::from_bits(faceted),
         };
-        light_lanes::<L>(scene, s, &mat, visibility)
+        light_lanes::<L>(scene, s, &mat, visibility, first)
     }
 }
 
@@ -613,7 +659,8 @@ fn light_lanes<L: Lanes>(
     s: &SurfaceLanes,
     mat: &MaterialLanes<L>,
     visibility: Option<&[f64]>,
-) -> [DVec4; N] {
+    first: bool,
+) -> Shaded {
     let settings = &scene.settings;
     let zero = V3::<L>::splat(DVec3::ZERO);
     let (p, ng, ns, front): (V3<L>, V3<L>, V3<L>, M<L>) =
@@ -674,15 +721,69 @@ fn light_lanes<L: Lanes>(
         };
         c = V3::select(adds, c + add, c);
     }
-    let c = c.to::<Arrays>();
+    let mut rgba = [c.x, c.y, c.z, F::from_array(alpha)];
+    if settings.clamp == ClampMode::Lit {
+        rgba = clamp01(rgba);
+    }
+    if first && let Some(r) = resolve_first(settings, rgba, s.len) {
+        return Shaded::Resolved(r);
+    }
+    Shaded::Colors(rows(rgba))
+}
+
+/// `shading::clamp01` (glam's `clamp(ZERO, ONE)`: `max` then `min`, each an `if`). Written
+/// out, not `array::map`: a closure or function passed to it is not inlined into the entry
+/// point, and the intrinsics in it would run out of line.
+#[inline(always)]
+fn clamp01<L: Lanes>([r, g, b, a]: [F<L>; 4]) -> [F<L>; 4] {
+    let c = |x: F<L>| x.gt_or(F::splat(0.0)).lt_or(F::splat(1.0));
+    [c(r), c(g), c(b), c(a)]
+}
+
+/// Sixteen colours as rows.
+#[inline(always)]
+fn rows<L: Lanes>([r, g, b, a]: [F<L>; 4]) -> [DVec4; N] {
+    let [r, g, b, a] = [r.to_array(), g.to_array(), b.to_array(), a.to_array()];
     let mut out = [DVec4::ZERO; N];
     for (k, o) in out.iter_mut().enumerate() {
-        let rgba = c.lane(k).extend(alpha[k]);
-        *o = if settings.clamp == ClampMode::Lit {
-            crate::shading::clamp01(rgba)
-        } else {
-            rgba
-        };
+        *o = DVec4::new(r[k], g[k], b[k], a[k]);
     }
     out
+}
+
+/// The results of the first `len` lanes' rays if each ends at its fragment `rgba`: the
+/// integrator's `composite` of it over `Path::START` (colour 0, transmittance 1, depth 0) and
+/// `Path::resolve`, written out with the same operations in the same order. None when some
+/// ray goes on (transmittance left and depth to spare).
+#[inline(always)]
+fn resolve_first<L: Lanes>(
+    settings: &crate::scene::Settings,
+    mut rgba: [F<L>; 4],
+    len: usize,
+) -> Option<[DVec4; N]> {
+    let (zero, one) = (F::<L>::splat(0.0), F::<L>::splat(1.0));
+    if settings.clamp == ClampMode::Output {
+        rgba = clamp01(rgba);
+    }
+    let [r, g, b, a] = rgba;
+    // f64::clamp(alpha, 0.0, 1.0): NaN passes through.
+    let alpha = F::select(a.lt(zero), zero, a);
+    let alpha = F::select(alpha.gt(one), one, alpha);
+    // path.color += path.transmittance * alpha * c.rgb; path.transmittance *= 1 - alpha.
+    let w = one * alpha;
+    let (r, g, b) = (zero + w * r, zero + w * g, zero + w * b);
+    let t = one * (one - alpha);
+    let valid = if len >= 32 { u32::MAX } else { (1 << len) - 1 };
+    if 1 < settings.max_depth && t.gt(zero).bits() & valid != 0 {
+        return None;
+    }
+    // Path::resolve: (color + t * bg.w * bg.rgb).extend(1 - t + t * bg.w).
+    let bg = settings.background;
+    let tw = t * F::splat(bg.w);
+    Some(rows([
+        r + tw * F::splat(bg.x),
+        g + tw * F::splat(bg.y),
+        b + tw * F::splat(bg.z),
+        (one - t) + tw,
+    ]))
 }

@@ -454,10 +454,17 @@ mod x86 {
     #[derive(Clone, Copy, Debug)]
     pub struct Avx512;
 
-    /// Both halves through `f`.
+    /// Both halves through `f`. Not `array::map`, which is not inlined: its closure, and the
+    /// intrinsics in it, would run outside the entry point's features.
     #[inline(always)]
     fn halves<T: Copy, U>(a: [T; 2], b: [T; 2], f: impl Fn(T, T) -> U) -> [U; 2] {
         [f(a[0], b[0]), f(a[1], b[1])]
+    }
+
+    /// Each half through `f`.
+    #[inline(always)]
+    fn each<T: Copy, U>(a: [T; 2], f: impl Fn(T) -> U) -> [U; 2] {
+        [f(a[0]), f(a[1])]
     }
 
     // SAFETY (every `unsafe` block below): the intrinsics need AVX-512 F (and DQ for the mask
@@ -508,7 +515,7 @@ mod x86 {
         }
         #[inline(always)]
         fn sqrt(a: [__m512d; 2]) -> [__m512d; 2] {
-            a.map(|x| unsafe { _mm512_sqrt_pd(x) })
+            each(a, |x| unsafe { _mm512_sqrt_pd(x) })
         }
         #[inline(always)]
         fn neg(a: [__m512d; 2]) -> [__m512d; 2] {
@@ -517,13 +524,13 @@ mod x86 {
         }
         #[inline(always)]
         fn abs(a: [__m512d; 2]) -> [__m512d; 2] {
-            a.map(|x| unsafe { _mm512_abs_pd(x) })
+            each(a, |x| unsafe { _mm512_abs_pd(x) })
         }
         /// `maxpd(x, 0)` returns its second operand, 0, when `x` is NaN (maxNum's answer)
         /// and when both are zeros, as the scalar `f64::max` does (-0 gives +0; tested).
         #[inline(always)]
         fn max0(a: [__m512d; 2]) -> [__m512d; 2] {
-            a.map(|x| unsafe { _mm512_max_pd(x, _mm512_setzero_pd()) })
+            each(a, |x| unsafe { _mm512_max_pd(x, _mm512_setzero_pd()) })
         }
         /// `maxpd(a, b)` is `if a > b { a } else { b }`, NaN and signed zeros included.
         #[inline(always)]
@@ -568,7 +575,12 @@ mod x86 {
         }
         #[inline(always)]
         fn select(m: [__mmask8; 2], a: [__m512d; 2], b: [__m512d; 2]) -> [__m512d; 2] {
-            [0, 1].map(|h| unsafe { _mm512_mask_blend_pd(m[h], b[h], a[h]) })
+            unsafe {
+                [
+                    _mm512_mask_blend_pd(m[0], b[0], a[0]),
+                    _mm512_mask_blend_pd(m[1], b[1], a[1]),
+                ]
+            }
         }
         #[inline(always)]
         fn mask(b: u32) -> [__mmask8; 2] {

@@ -186,6 +186,32 @@ fn stress_scene_is_bit_identical_in_every_mode() {
     }
 }
 
+/// The first layer's rays that end at a lane's surface are resolved in the lanes
+/// (`shade_lanes::shade_first`): with a depth limit of 1 translucent surfaces end there too,
+/// and a background with alpha shows through what they transmit.
+#[test]
+fn first_layer_resolved_in_the_lanes_is_bit_identical() {
+    for depth in [1, 2, 64] {
+        for background in ["[0.0, 0.0, 0.0, 0.0]", "[0.2, 0.3, 0.4, 0.5]"] {
+            for shadows in [false, true] {
+                for clamp in ["lit", "output", "none"] {
+                    let render = format!(
+                        "shadows = {shadows}\nmax_depth = {depth}\nbackground = {background}"
+                    );
+                    let text = STRESS
+                        .replace("shadows = true", &render)
+                        .replace("BACK", "two_sided")
+                        .replace("SPEC", "blinn")
+                        .replace("CLAMP", clamp);
+                    let mut scene = common::scene(&text);
+                    let what = format!("depth {depth}, background {background}, {clamp}");
+                    check(&mut scene, &what);
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn unavailable_kernel_falls_back_to_the_portable_lanes() {
     let mut scene = small(Path::new("scenes/default.toml"));
