@@ -175,13 +175,22 @@ pub enum Shaded {
 /// [`shade`] for lanes in the first layer: when every lane's ray ends at its surface (the
 /// fragment is opaque after compositing, or the depth limit is 1), the resolved results; else
 /// the colours. Culled lanes must not be passed (their rays go on untouched).
+///
+/// Only the AVX-512 lanes resolve: with the lane loops (AVX2) a render where every ray hits
+/// took 1.07x as long as with the scalar take (paired, 15 pairs), with AVX-512 0.97x.
 pub fn shade_first(
     kernel: ShadingKernel,
     scene: &Scene,
     s: &SurfaceLanes,
     visibility: Option<&[f64]>,
 ) -> Shaded {
-    shade_with(kernel, scene, s, visibility, true)
+    shade_with(
+        kernel,
+        scene,
+        s,
+        visibility,
+        kernel == ShadingKernel::Avx512,
+    )
 }
 
 fn shade_with(
@@ -721,14 +730,26 @@ fn light_lanes<L: Lanes>(
         };
         c = V3::select(adds, c + add, c);
     }
-    let mut rgba = [c.x, c.y, c.z, F::from_array(alpha)];
-    if settings.clamp == ClampMode::Lit {
-        rgba = clamp01(rgba);
+    if first {
+        let mut rgba = [c.x, c.y, c.z, F::from_array(alpha)];
+        if settings.clamp == ClampMode::Lit {
+            rgba = clamp01(rgba);
+        }
+        if let Some(r) = resolve_first(settings, rgba, s.len) {
+            return Shaded::Resolved(r);
+        }
     }
-    if first && let Some(r) = resolve_first(settings, rgba, s.len) {
-        return Shaded::Resolved(r);
+    let c = c.to::<Arrays>();
+    let mut out = [DVec4::ZERO; N];
+    for (k, o) in out.iter_mut().enumerate() {
+        let rgba = c.lane(k).extend(alpha[k]);
+        *o = if settings.clamp == ClampMode::Lit {
+            crate::shading::clamp01(rgba)
+        } else {
+            rgba
+        };
     }
-    Shaded::Colors(rows(rgba))
+    Shaded::Colors(out)
 }
 
 /// `shading::clamp01` (glam's `clamp(ZERO, ONE)`: `max` then `min`, each an `if`). Written
