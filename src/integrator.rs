@@ -438,11 +438,7 @@ impl<'a> Sink<'a> {
     fn shade_lanes(&mut self, scene: &Scene, sl: &SurfaceLanes, visibility: Option<&[f64]>) {
         let settings = &scene.settings;
         let kernel = scene.shading_kernel;
-        let all = if sl.len >= 32 {
-            u32::MAX
-        } else {
-            (1 << sl.len) - 1
-        };
+        let all = sl.valid();
         let culled = settings.back_faces == BackFaces::Cull && sl.front & all != all;
         if let (Sink::First { out, .. }, false) = (&mut *self, culled) {
             match shade_lanes::shade_first(kernel, scene, sl, visibility) {

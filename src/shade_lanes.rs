@@ -125,6 +125,13 @@ pub struct SurfaceLanes {
     pub front: u32,
 }
 
+impl SurfaceLanes {
+    /// Bit `k` set for each lane `k < len` (at most [`LANES`]) that holds a hit.
+    pub fn valid(&self) -> u32 {
+        (1u32 << self.len) - 1
+    }
+}
+
 /// The surface records of `items` (at most [`LANES`], each `(ray index into rays, index into
 /// hits)`, the hit on an [`eligible`] object), as `surface::surface` builds them. Indices, not
 /// copies: a copied `Hit` pushed and reloaded stalled store forwarding (5 % of a render).
@@ -735,7 +742,7 @@ fn light_lanes<L: Lanes>(
         if settings.clamp == ClampMode::Lit {
             rgba = clamp01(rgba);
         }
-        if let Some(r) = resolve_first(settings, rgba, s.len) {
+        if let Some(r) = resolve_first(settings, rgba, s.valid()) {
             return Shaded::Resolved(r);
         }
     }
@@ -772,7 +779,7 @@ fn rows<L: Lanes>([r, g, b, a]: [F<L>; 4]) -> [DVec4; N] {
     out
 }
 
-/// The results of the first `len` lanes' rays if each ends at its fragment `rgba`: the
+/// The results of the `valid` lanes' rays if each ends at its fragment `rgba`: the
 /// integrator's `composite` of it over `Path::START` (colour 0, transmittance 1, depth 0) and
 /// `Path::resolve`, written out with the same operations in the same order. None when some
 /// ray goes on (transmittance left and depth to spare).
@@ -780,7 +787,7 @@ fn rows<L: Lanes>([r, g, b, a]: [F<L>; 4]) -> [DVec4; N] {
 fn resolve_first<L: Lanes>(
     settings: &crate::scene::Settings,
     mut rgba: [F<L>; 4],
-    len: usize,
+    valid: u32,
 ) -> Option<[DVec4; N]> {
     let (zero, one) = (F::<L>::splat(0.0), F::<L>::splat(1.0));
     if settings.clamp == ClampMode::Output {
@@ -794,7 +801,6 @@ fn resolve_first<L: Lanes>(
     let w = one * alpha;
     let (r, g, b) = (zero + w * r, zero + w * g, zero + w * b);
     let t = one * (one - alpha);
-    let valid = if len >= 32 { u32::MAX } else { (1 << len) - 1 };
     if 1 < settings.max_depth && t.gt(zero).bits() & valid != 0 {
         return None;
     }

@@ -89,11 +89,7 @@ fn rays<L: Lanes>(scene: &Scene, s: &SurfaceLanes, light: &Light, cull: bool) ->
         }
         m
     };
-    let lanes = if s.len >= 32 {
-        u32::MAX
-    } else {
-        (1 << s.len) - 1
-    };
+    let lanes = s.valid();
     let present = if cull { front.bits() & lanes } else { lanes };
     let n = V3::select(faceted, ng, ns);
     let flip = front
