@@ -221,17 +221,6 @@ impl<L: Lanes> F<L> {
     }
 }
 
-impl F<Arrays> {
-    #[inline(always)]
-    pub fn map(self, f: impl Fn(f64) -> f64) -> F {
-        let mut r = [0.0; N];
-        for i in 0..N {
-            r[i] = f(self.0[i]);
-        }
-        F(r)
-    }
-}
-
 impl<L: Lanes> M<L> {
     #[inline(always)]
     pub fn splat(b: bool) -> M<L> {
