@@ -272,9 +272,12 @@ pub(crate) fn lower_bound(after: HitKey) -> f32 {
 /// Upper culling bound for hits at or before `t` (ties survive). Capped at `f32::MAX`, which is
 /// above every finite triangle `t`, so a parallel ray outside a slab (entry `+inf`) is culled.
 pub(crate) fn upper_bound(t: f64) -> f32 {
-    let t = (t as f32) * (1.0 + CULL_SLACK);
+    let t = (t as f32) * UPPER_SCALE;
     if t < f32::MAX { t } else { f32::MAX }
 }
+
+/// [`upper_bound`]'s factor, for the packet kernels' lane-wise form of it.
+pub(crate) const UPPER_SCALE: f32 = 1.0 + CULL_SLACK;
 
 thread_local! {
     /// Traversal stack for single-ray queries, reused across calls on a thread.

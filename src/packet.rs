@@ -44,7 +44,7 @@ use smallvec::SmallVec;
 use lanes::{Avx2x8, Avx512x16};
 use lanes::{Lanes, MAX_LANES, Mask, Portable8};
 
-use crate::bvh::{Bvh, FAR_SCALE, lower_bound, upper_bound};
+use crate::bvh::{Bvh, FAR_SCALE, UPPER_SCALE, lower_bound, upper_bound};
 use crate::isa::Isa;
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
 use crate::triangle::{self, TriRay};
@@ -250,6 +250,15 @@ struct Packet<V: Lanes> {
     /// Every `t_max` is `+inf`: the lanes' bests started as [`Hit::MISS`] and need no
     /// resetting after the walk.
     unbounded: bool,
+    /// The closest-hit acceptance runs in the lanes ([`Packet::take`]): the packet is
+    /// unbounded, so every lane's best `t` is `+inf` or a triangle's f32 `t`, and its one key's
+    /// `t` is an f32 too (`after_t`), so f32 comparisons decide exactly what the scalar rule's
+    /// f64 ones do.
+    lane_accept: bool,
+    /// With `lane_accept`: each lane's best `t` so far (`q.best[l].t` as f32, exact).
+    best_t: V,
+    /// With `lane_accept`: the key's `t`.
+    after_t: f32,
 }
 
 /// Where `Aabb::max` starts, in f32s: `Aabb` is `#[repr(C)] { min: Vec3A, max: Vec3A }` and a
@@ -506,6 +515,9 @@ impl<V: Lanes> Packet<V> {
             mean_dir,
             pending,
             unbounded,
+            lane_accept: unbounded && f64::from(after[0].t as f32) == after[0].t,
+            best_t: inf,
+            after_t: after[0].t as f32,
         })
     }
 
@@ -677,12 +689,51 @@ impl<V: Lanes> Packet<V> {
         let (u, v) = uv();
         *best = Hit { t, prim: id, u, v };
         let lane = V::mask(1 << l);
+        if self.lane_accept {
+            self.best_t = V::select(lane, V::splat(t as f32), self.best_t);
+        }
         if ANY_HIT {
             self.t_hi = V::select(lane, V::splat(f32::NEG_INFINITY), self.t_hi);
             self.pending &= !(1 << l);
         } else {
             self.t_hi = V::select(lane, V::splat(upper_bound(t)), self.t_hi);
         }
+    }
+
+    /// The acceptance rule of [`Packet::accept`] for the `inside` lanes at once (`lane_accept`
+    /// packets): a lane takes triangle `id` at its `t` when `after_t < t < best_t`, which is
+    /// the rule's verdict wherever neither comparison ties. Returns the lanes where one ties
+    /// (`t == after_t` or `t == best_t`: the id decides), for [`Packet::accept`] itself.
+    #[inline(always)]
+    fn take(&mut self, q: &mut Query<'_>, inside: u32, t: V, u: V, v: V, id: u32) -> u32 {
+        let inside = V::mask(inside);
+        let tie = inside.and(t.eq(V::splat(self.after_t)).or(t.eq(self.best_t)));
+        let take = inside
+            .and(t.gt(V::splat(self.after_t)))
+            .and(t.lt(self.best_t));
+        let mut todo = take.bits();
+        if todo != 0 {
+            self.best_t = V::select(take, t, self.best_t);
+            // upper_bound of each lane's t (t is an f32, so its `as f32` is t itself).
+            let bound = t.mul(V::splat(UPPER_SCALE)).min(V::splat(f32::MAX));
+            self.t_hi = V::select(take, bound, self.t_hi);
+            let (mut ta, mut ua, mut va) =
+                ([0.0f32; MAX_LANES], [0.0; MAX_LANES], [0.0; MAX_LANES]);
+            t.store(&mut ta);
+            u.store(&mut ua);
+            v.store(&mut va);
+            while todo != 0 {
+                let l = todo.trailing_zeros() as usize;
+                todo &= todo - 1;
+                q.best[l] = Hit {
+                    t: f64::from(ta[l]),
+                    prim: id,
+                    u: ua[l],
+                    v: va[l],
+                };
+            }
+        }
+        tie.bits()
     }
 
     /// Tests the triangles `first..first + count` of the leaf order against the `live` lanes.
@@ -723,12 +774,24 @@ impl<V: Lanes> Packet<V> {
                 // Rejects t < 0 (opposite signs), NaN and overflow.
                 let ok = tq.ge(V::splat(0.0)).and(tq.le(V::splat(f32::MAX)));
                 inside &= ok.bits();
-                tq.abs().store(&mut t);
+                let tq = tq.abs();
+                if !ANY_HIT && self.lane_accept {
+                    // Every lane that is inside and needs no tie-break is decided here; the
+                    // rest join the exact-fallback lanes below.
+                    let (uq, vq) = (e.e1.div(e.det), e.e2.div(e.det));
+                    inside = self.take(q, inside, tq, uq, vq, id);
+                    if inside | zero == 0 {
+                        continue;
+                    }
+                    uq.store(&mut u);
+                    vq.store(&mut v);
+                }
+                tq.store(&mut t);
                 // triangle::intersect's u and v, the same quotients: two vector divisions
                 // here cost less than two scalar ones per hit taken (about seven lanes take
                 // a hit per triangle some lane is inside, on the headline). Any-hit callers
                 // read only whether there is a hit (`occluded`): no u and v.
-                if !ANY_HIT {
+                if !ANY_HIT && !self.lane_accept {
                     e.e1.div(e.det).store(&mut u);
                     e.e2.div(e.det).store(&mut v);
                 }

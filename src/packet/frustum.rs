@@ -25,7 +25,7 @@
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 
-use super::lanes::{Lanes, MAX_LANES, Mask};
+use super::lanes::{Lanes, Mask};
 use super::{Packet, Query, plane};
 use crate::bvh::{Bvh, FAR_SCALE};
 
@@ -64,17 +64,10 @@ fn gt_or(a: f32, b: f32) -> f32 {
     if a > b { a } else { b }
 }
 
-/// The least and greatest lane of `lo` and `hi` (all lanes).
+/// The least lane of `lo` and the greatest of `hi`.
 #[inline(always)]
 fn reduce<V: Lanes>(lo: V, hi: V) -> (f32, f32) {
-    let (mut a, mut b) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
-    lo.store(&mut a);
-    hi.store(&mut b);
-    let lo = a[..V::N].iter().fold(f32::INFINITY, |m, &x| lt_or(x, m));
-    let hi = b[..V::N]
-        .iter()
-        .fold(f32::NEG_INFINITY, |m, &x| gt_or(x, m));
-    (lo, hi)
+    (lo.hmin(), hi.hmax())
 }
 
 impl Frustum {
@@ -163,7 +156,7 @@ fn group_t_hi<V: Lanes>(ps: &[Packet<V>]) -> f32 {
     for p in ps {
         m = m.max(p.t_hi);
     }
-    reduce(m, m).1
+    m.hmax()
 }
 
 /// The group walk's stack of (node, the group's entry distance): on the call's own stack

@@ -69,6 +69,24 @@ pub(crate) trait Lanes: Copy {
     fn select(m: Self::M, a: Self, b: Self) -> Self;
     /// The sum of the lanes, in some fixed order (used only for heuristics).
     fn sum(self) -> f32;
+    /// The least and the greatest lane, for bounds that only cull (`frustum.rs`): NaN-free
+    /// lanes give the same value in any order of reduction, up to the sign of a zero.
+    #[inline(always)]
+    fn hmin(self) -> f32 {
+        let mut a = [0.0f32; MAX_LANES];
+        self.store(&mut a);
+        a[..Self::N]
+            .iter()
+            .fold(f32::INFINITY, |m, &x| if x < m { x } else { m })
+    }
+    #[inline(always)]
+    fn hmax(self) -> f32 {
+        let mut a = [0.0f32; MAX_LANES];
+        self.store(&mut a);
+        a[..Self::N]
+            .iter()
+            .fold(f32::NEG_INFINITY, |m, &x| if x > m { x } else { m })
+    }
     /// `as f32` of the rays' origins and directions as lanes `[ox, oy, oz, dx, dy, dz]`, lane
     /// `l` from `rays[l]` (at most `N` rays); lanes without a ray get origin 0 and direction
     /// (0, 0, 1).
@@ -358,6 +376,29 @@ mod x86 {
             self.store(&mut a);
             a[..8].iter().sum()
         }
+        #[inline(always)]
+        fn hmin(self) -> f32 {
+            // Halves, then pairs, then neighbours.
+            unsafe {
+                let m = _mm_min_ps(
+                    _mm256_castps256_ps128(self.0),
+                    _mm256_extractf128_ps::<1>(self.0),
+                );
+                let m = _mm_min_ps(m, _mm_movehl_ps(m, m));
+                _mm_cvtss_f32(_mm_min_ss(m, _mm_shuffle_ps::<1>(m, m)))
+            }
+        }
+        #[inline(always)]
+        fn hmax(self) -> f32 {
+            unsafe {
+                let m = _mm_max_ps(
+                    _mm256_castps256_ps128(self.0),
+                    _mm256_extractf128_ps::<1>(self.0),
+                );
+                let m = _mm_max_ps(m, _mm_movehl_ps(m, m));
+                _mm_cvtss_f32(_mm_max_ss(m, _mm_shuffle_ps::<1>(m, m)))
+            }
+        }
     }
 
     /// 16 lanes in an AVX-512 register; masks are `k` registers.
@@ -472,6 +513,14 @@ mod x86 {
         #[inline(always)]
         fn sum(self) -> f32 {
             unsafe { _mm512_reduce_add_ps(self.0) }
+        }
+        #[inline(always)]
+        fn hmin(self) -> f32 {
+            unsafe { _mm512_reduce_min_ps(self.0) }
+        }
+        #[inline(always)]
+        fn hmax(self) -> f32 {
+            unsafe { _mm512_reduce_max_ps(self.0) }
         }
         /// One masked 6-double load and one conversion per ray, then a 16 x 8 -> 8 x 16
         /// transpose in registers (three rounds of two-source permutes). Lane by lane the same
