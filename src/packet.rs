@@ -243,8 +243,12 @@ struct Packet<V: Lanes> {
     /// When every valid lane has the same direction signs: for each axis, the offsets (in
     /// f32s, into an [`Aabb`]) of the near and the far slab plane (Embree's `nearX`/`farX`).
     octant: Option<[usize; 6]>,
-    /// The sum of the valid lanes' directions, for ordering children.
+    /// The packet's direction, for ordering children and grouping packets: its first valid
+    /// lane's, as that lane holds it (a sum over the lanes cost three horizontal reductions
+    /// per packet, and the lanes of a coherent packet are within [`COHERENT_COS`] of it).
     mean_dir: Vec3A,
+    /// `mean_dir` normalised.
+    unit_dir: Vec3A,
     /// Lanes still looking for a hit.
     pending: u32,
     /// Every `t_max` is `+inf`: the lanes' bests started as [`Hit::MISS`] and need no
@@ -327,7 +331,7 @@ fn fold<V: Lanes>(t_lo: V, t_hi: V, near: [V; 3], far: [V; 3]) -> (V, V) {
 }
 
 /// Whether the `pending` lanes of directions `d` spread wider than [`COHERENT_COS`]: some
-/// lane's cosine to `m`, the sum of the directions, is below it. Tested squared
+/// lane's cosine to `m` (the packet's direction) is below it. Tested squared
 /// (`d.m >= 0` and `(d.m)^2 >= cos^2 |d|^2 |m|^2`), so no square root or division is needed.
 /// Only the speed depends on it.
 #[inline(always)]
@@ -465,8 +469,6 @@ impl<V: Lanes> Packet<V> {
             None
         };
 
-        let on = V::mask(pending);
-        let sum = |v: V| V::select(on, v, zero).sum();
         // The near plane is max where 1 / d < 0 (-0 included), as QueryRay::slab selects.
         let sign = |m: V::M| match m.bits() & pending {
             0 => Some(false),
@@ -488,7 +490,9 @@ impl<V: Lanes> Packet<V> {
             }
             _ => None,
         };
-        let mean_dir = Vec3A::new(sum(dx), sum(dy), sum(dz));
+        // `pending != 0` here, and that lane's direction is finite and not zero.
+        let d0 = rays[pending.trailing_zeros() as usize].dir;
+        let mean_dir = Vec3A::new(d0.x as f32, d0.y as f32, d0.z as f32);
         Some(Packet {
             ox,
             oy,
@@ -513,6 +517,7 @@ impl<V: Lanes> Packet<V> {
             coherent: !spread([dx, dy, dz], mean_dir, pending),
             octant,
             mean_dir,
+            unit_dir: mean_dir.normalize_or_zero(),
             pending,
             unbounded,
             lane_accept: unbounded && f64::from(after[0].t as f32) == after[0].t,

@@ -96,7 +96,7 @@ impl Frustum {
                 lo[k] = lo[k].min(V::select(m, v, inf));
                 hi[k] = hi[k].max(V::select(m, v, neg));
             }
-            mean_dir += p.mean_dir.normalize_or_zero();
+            mean_dir += p.unit_dir;
         }
         // A loop, not `array::map`: its closure would not inline into the target-feature
         // kernel, and the intrinsics in `reduce` with it.
@@ -111,7 +111,7 @@ impl Frustum {
         let mean = mean_dir.normalize_or_zero();
         let coherent = ps
             .iter()
-            .all(|p| p.pending == 0 || p.mean_dir.normalize_or_zero().dot(mean) >= GROUP_COS);
+            .all(|p| p.pending == 0 || p.unit_dir.dot(mean) >= GROUP_COS);
         // Tests group every packet the bounds allow, however spread: wide intervals exercise
         // the conservative test on every ray set.
         #[cfg(test)]

@@ -67,8 +67,6 @@ pub(crate) trait Lanes: Copy {
     fn eq(self, o: Self) -> Self::M;
     /// `if m { a } else { b }` per lane.
     fn select(m: Self::M, a: Self, b: Self) -> Self;
-    /// The sum of the lanes, in some fixed order (used only for heuristics).
-    fn sum(self) -> f32;
     /// The least and the greatest lane, for bounds that only cull (`frustum.rs`): NaN-free
     /// lanes give the same value in any order of reduction, up to the sign of a zero.
     #[inline(always)]
@@ -231,10 +229,6 @@ impl Lanes for Portable8 {
             if m.0[l] != 0 { a.0[l] } else { b.0[l] }
         }))
     }
-    #[inline(always)]
-    fn sum(self) -> f32 {
-        self.0.iter().sum()
-    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -371,12 +365,6 @@ mod x86 {
             Avx2x8(unsafe { _mm256_blendv_ps(b.0, a.0, m.0) })
         }
         #[inline(always)]
-        fn sum(self) -> f32 {
-            let mut a = [0.0f32; MAX_LANES];
-            self.store(&mut a);
-            a[..8].iter().sum()
-        }
-        #[inline(always)]
         fn hmin(self) -> f32 {
             // Halves, then pairs, then neighbours.
             unsafe {
@@ -509,10 +497,6 @@ mod x86 {
         fn select(m: Avx512Mask, a: Self, b: Self) -> Self {
             // mask_blend takes its third operand where the mask bit is set.
             Avx512x16(unsafe { _mm512_mask_blend_ps(m.0, b.0, a.0) })
-        }
-        #[inline(always)]
-        fn sum(self) -> f32 {
-            unsafe { _mm512_reduce_add_ps(self.0) }
         }
         #[inline(always)]
         fn hmin(self) -> f32 {
