@@ -86,6 +86,9 @@ fn traversal<M: Measurement>(c: &mut Criterion<M>) {
     let tris = common::sphere(common::HEADLINE_N);
     let mut geo = Geometry::new(&tris, Vec::new(), BuildQuality::Medium).unwrap();
     let cam = common::camera_batches(&common::camera(512, 512));
+    // 16 samples per pixel over 128 x 128 pixels of the headline image, from its centre to
+    // past the sphere's right edge (x 441): the packets of the 16- and 64-spp rows.
+    let samples = common::sample_batches(&common::camera(512, 512), (320, 192), (128, 128));
     let incoherent = common::incoherent_batches(1 << 16);
     let shadow = shadow_batches(&geo, &cam);
     let count = |b: &[Vec<Ray>]| b.iter().map(Vec::len).sum::<usize>() as u64;
@@ -96,7 +99,11 @@ fn traversal<M: Measurement>(c: &mut Criterion<M>) {
         .measurement_time(Duration::from_secs(3));
     for t in kernels() {
         geo.set_traversal(t);
-        for (name, batches) in [("camera", &cam), ("incoherent", &incoherent)] {
+        for (name, batches) in [
+            ("camera", &cam),
+            ("samples16", &samples),
+            ("incoherent", &incoherent),
+        ] {
             g.throughput(Throughput::Elements(count(batches)));
             g.bench_function(BenchmarkId::new(format!("closest/{name}"), t.name()), |b| {
                 b.iter(|| closest(&geo, batches))

@@ -657,10 +657,13 @@ impl<V: Lanes> Packet<V> {
         let e2 = bx.mul(ay).sub(by.mul(ax));
         let zero = V::splat(0.0);
         let on_edge = e0.eq(zero).or(e1.eq(zero)).or(e2.eq(zero));
-        let pos = e0.ge(zero).and(e1.ge(zero)).and(e2.ge(zero));
-        let neg = e0.le(zero).and(e1.le(zero)).and(e2.le(zero));
+        // The scalar rule: inside when no edge function is 0 and all three are >= 0 or all
+        // <= 0, and det != 0. With none 0, that is one sign bit for all three, and then det
+        // (a sum of three terms of one sign) is not 0 either. A NaN edge function can pass
+        // this sign test where the scalar comparisons fail it; its t is then NaN, which
+        // `leaf` rejects before any lane can take the triangle.
         let det = e0.add(e1).add(e2);
-        let inside = live.and(pos.or(neg)).and_not(on_edge).and_not(det.eq(zero));
+        let inside = live.and(V::same_sign(e0, e1, e2)).and_not(on_edge);
         let e = Edges {
             e0,
             e1,
@@ -1285,6 +1288,47 @@ mod tests {
         let rays = hard_rays(&tris);
         let compared = check_all_paths(&tris, &rays);
         assert!(compared > 50_000, "{compared}");
+    }
+
+    /// Triangles and origins around 1e20, where the edge functions' products overflow
+    /// (1e40 is past f32::MAX) and `inf - inf` makes them NaN, which the kernels' sign test
+    /// lets through and the scalar comparisons do not (packet.rs `triangle`): a counter put
+    /// in once saw about 120,000 such lanes here. Every kernel must still give the scalar
+    /// hits.
+    #[test]
+    fn every_kernel_gives_the_scalar_hits_when_edge_functions_overflow() {
+        let m = 1.0e20f32;
+        let tris = vec![
+            [
+                Vec3::new(-m, -m, m),
+                Vec3::new(m, -m, m),
+                Vec3::new(0.0, m, m),
+            ],
+            [
+                Vec3::new(-m, m, -m),
+                Vec3::new(m, m, -m),
+                Vec3::new(m, -m, 0.0),
+            ],
+            [
+                Vec3::new(-m, -m, 0.0),
+                Vec3::new(m, -m, 0.0),
+                Vec3::new(0.0, m, 0.0),
+            ],
+        ];
+        let mut r = rng(41);
+        let mut rays = Vec::new();
+        for _ in 0..2048 {
+            let mut c = || (r() * 2.0 - 1.0) * 0.5e20;
+            let o = DVec3::new(c(), c(), c());
+            for t in &tris {
+                let w = [r(), r(), r()];
+                let p = (w[0] * t[0].as_dvec3() + w[1] * t[1].as_dvec3() + w[2] * t[2].as_dvec3())
+                    / (w[0] + w[1] + w[2]);
+                rays.push(Ray::new(o, p - o));
+            }
+        }
+        let compared = check_all_paths(&tris, &rays);
+        assert!(compared > 300, "{compared}");
     }
 
     /// Camera-like batches as render.rs makes them (16 rays per pixel, 16 pixels per batch)

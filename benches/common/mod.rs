@@ -54,6 +54,28 @@ pub fn camera_batches(cam: &Camera) -> Vec<Vec<Ray>> {
     batches
 }
 
+/// The renderer's batches at 16 or more samples per pixel (src/render.rs): 4 x 4 pixel blocks,
+/// each pixel's 16 samples (uniform in the pixel) consecutive, over the pixels `x0..x0 + w`,
+/// `y0..y0 + h` of `cam`'s image.
+pub fn sample_batches(cam: &Camera, (x0, y0): (u32, u32), (w, h): (u32, u32)) -> Vec<Vec<Ray>> {
+    let mut r = rng(3);
+    let mut batches = Vec::new();
+    for by in (y0..y0 + h).step_by(4) {
+        for bx in (x0..x0 + w).step_by(4) {
+            let mut rays = Vec::new();
+            for y in by..by + 4 {
+                for x in bx..bx + 4 {
+                    for _ in 0..16 {
+                        rays.push(cam.ray(x as f64 + r(), y as f64 + r()));
+                    }
+                }
+            }
+            batches.push(rays);
+        }
+    }
+    batches
+}
+
 pub use refshade::sampler::uniform_stream as rng;
 
 /// Incoherent rays: origins uniform in [-1.5, 1.5]^3, directions uniform on the sphere, in

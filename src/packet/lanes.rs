@@ -67,6 +67,9 @@ pub(crate) trait Lanes: Copy {
     fn eq(self, o: Self) -> Self::M;
     /// `if m { a } else { b }` per lane.
     fn select(m: Self::M, a: Self, b: Self) -> Self;
+    /// The lanes where `a`, `b` and `c` have the same sign bit (`-0` and a NaN by theirs):
+    /// two bitwise operations on the values instead of six comparisons.
+    fn same_sign(a: Self, b: Self, c: Self) -> Self::M;
     /// The least and the greatest lane, for bounds that only cull (`frustum.rs`): NaN-free
     /// lanes give the same value in any order of reduction, up to the sign of a zero.
     #[inline(always)]
@@ -159,6 +162,13 @@ impl Portable8 {
 impl Lanes for Portable8 {
     const N: usize = 8;
     type M = PortableMask;
+    #[inline(always)]
+    fn same_sign(a: Self, b: Self, c: Self) -> PortableMask {
+        PortableMask(std::array::from_fn(|l| {
+            let (x, y, z) = (a.0[l].to_bits(), b.0[l].to_bits(), c.0[l].to_bits());
+            1 ^ (((x ^ y) | (x ^ z)) >> 31)
+        }))
+    }
     #[inline(always)]
     fn splat(x: f32) -> Self {
         Portable8([x; 8])
@@ -365,6 +375,17 @@ mod x86 {
             Avx2x8(unsafe { _mm256_blendv_ps(b.0, a.0, m.0) })
         }
         #[inline(always)]
+        fn same_sign(a: Self, b: Self, c: Self) -> Avx2Mask {
+            // (a ^ b) | (a ^ c) has its sign bit set where the signs differ; spread it over
+            // the lane and invert, for a whole-lane mask as the comparisons give.
+            unsafe {
+                let d = _mm256_or_ps(_mm256_xor_ps(a.0, b.0), _mm256_xor_ps(a.0, c.0));
+                let d = _mm256_srai_epi32::<31>(_mm256_castps_si256(d));
+                let all = _mm256_set1_epi32(-1);
+                Avx2Mask(_mm256_castsi256_ps(_mm256_xor_si256(d, all)))
+            }
+        }
+        #[inline(always)]
         fn hmin(self) -> f32 {
             // Halves, then pairs, then neighbours.
             unsafe {
@@ -497,6 +518,20 @@ mod x86 {
         fn select(m: Avx512Mask, a: Self, b: Self) -> Self {
             // mask_blend takes its third operand where the mask bit is set.
             Avx512x16(unsafe { _mm512_mask_blend_ps(m.0, b.0, a.0) })
+        }
+        #[inline(always)]
+        fn same_sign(a: Self, b: Self, c: Self) -> Avx512Mask {
+            // One ternary-logic instruction, (a ^ b) | (a ^ c) (truth table 0x7e: zero only
+            // where all three bits agree), then its sign bits.
+            unsafe {
+                let (a, b, c) = (
+                    _mm512_castps_si512(a.0),
+                    _mm512_castps_si512(b.0),
+                    _mm512_castps_si512(c.0),
+                );
+                let d = _mm512_ternarylogic_epi32::<0x7e>(a, b, c);
+                Avx512Mask(!_mm512_movepi32_mask(d))
+            }
         }
         #[inline(always)]
         fn hmin(self) -> f32 {
