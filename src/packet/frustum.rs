@@ -25,7 +25,7 @@
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 
-use super::lanes::{Lanes, Mask};
+use super::lanes::{Lanes, Mask, PairLanes};
 use super::{Packet, Query, plane};
 use crate::bvh::{Bvh, FAR_SCALE};
 
@@ -49,6 +49,8 @@ pub(super) struct Frustum {
     /// The least `t_lo` of the lanes.
     t_lo: f32,
     mean_dir: Vec3A,
+    /// The same bounds laid out for the kernel's test of two sibling boxes at once.
+    pair: PairLanes,
 }
 
 /// `if a < b { a } else { b }`: f32::min's NaN handling costs three instructions more, and
@@ -116,7 +118,28 @@ impl Frustum {
         // the conservative test on every ray set.
         #[cfg(test)]
         let coherent = coherent || super::FORCE_PACKETS.with(|f| f.get());
-        coherent.then_some(Frustum {
+        if !coherent {
+            return None;
+        }
+        let mut pair = PairLanes {
+            index: [0; 16],
+            o_lo: [0.0; 16],
+            o_hi: [0.0; 16],
+            i_lo: [0.0; 16],
+            i_hi: [0.0; 16],
+            t_lo: r[6].0,
+        };
+        for g in 0..4 {
+            for a in 0..3 {
+                let l = 4 * g + a;
+                // Groups 1 and 3 are far planes; 2 and 3 read the second node.
+                let plane = octant[a + 3 * (g % 2)];
+                pair.index[l] = (8 * (g / 2) + plane) as u32;
+                (pair.o_lo[l], pair.o_hi[l]) = (r[a].0, r[a].1);
+                (pair.i_lo[l], pair.i_hi[l]) = (r[3 + a].0, r[3 + a].1);
+            }
+        }
+        Some(Frustum {
             octant,
             o_lo: [r[0].0, r[1].0, r[2].0],
             o_hi: [r[0].1, r[1].1, r[2].1],
@@ -124,6 +147,7 @@ impl Frustum {
             i_hi: [r[3].1, r[4].1, r[5].1],
             t_lo: r[6].0,
             mean_dir,
+            pair,
         })
     }
 
@@ -207,7 +231,9 @@ pub(super) fn traverse<V: Lanes, const ANY_HIT: bool>(
             } else {
                 let left = node.first_index as usize;
                 let (bl, br) = (nodes[left].aabb(), nodes[left + 1].aabb());
-                match (f.entry(bl, t_hi), f.entry(br, t_hi)) {
+                let entries = V::entry_pair(&f.pair, bl, br, t_hi)
+                    .unwrap_or_else(|| [f.entry(bl, t_hi), f.entry(br, t_hi)]);
+                match (entries[0], entries[1]) {
                     (Some(tl), Some(tr)) => {
                         // Nearer child first along the group's mean direction.
                         let gap = (bl.min + bl.max - br.min - br.max).dot(f.mean_dir);

@@ -25,6 +25,7 @@
 //! be inlined too (a helper carrying no target feature cannot inline an intrinsic by itself).
 
 use crate::ray::Ray;
+use obvhs::aabb::Aabb;
 
 /// A lane mask.
 pub(crate) trait Mask: Copy {
@@ -88,6 +89,15 @@ pub(crate) trait Lanes: Copy {
             .iter()
             .fold(f32::NEG_INFINITY, |m, &x| if x > m { x } else { m })
     }
+    /// [`Frustum::entry`](super::frustum::Frustum) of two sibling boxes at once, where the
+    /// kernel has a vector form of it (`f`: the frustum laid out for it); None where it has
+    /// not, and the caller tests each box itself.
+    /// `f`: the frustum laid out for it); None where it has not, and the caller tests each box
+    /// itself.
+    #[inline(always)]
+    fn entry_pair(_f: &PairLanes, _a: &Aabb, _b: &Aabb, _t_hi: f32) -> Option<[Option<f32>; 2]> {
+        None
+    }
     /// `as f32` of the rays' origins and directions as lanes `[ox, oy, oz, dx, dy, dz]`, lane
     /// `l` from `rays[l]` (at most `N` rays); lanes without a ray get origin 0 and direction
     /// (0, 0, 1).
@@ -112,6 +122,20 @@ fn load_rays_scalar<V: Lanes>(rays: &[Ray]) -> [V; 6] {
         a[5][l] = r.dir.z as f32;
     }
     a.map(|v| V::load(&v))
+}
+
+/// A group's interval bounds laid out for [`Lanes::entry_pair`] over the 16 f32s of two boxes
+/// (an [`Aabb`] is min x, y, z, padding, max x, y, z, padding): lanes `4 g + a` hold axis
+/// `a < 3` of group `g`, where group 0 is the first box's near planes, 1 its far planes, 2 and
+/// 3 the second box's; lanes `4 g + 3` are padding.
+pub(crate) struct PairLanes {
+    /// Which of the 16 f32s each lane takes: its axis' near or far plane (the group's octant).
+    pub(crate) index: [u32; 16],
+    pub(crate) o_lo: [f32; 16],
+    pub(crate) o_hi: [f32; 16],
+    pub(crate) i_lo: [f32; 16],
+    pub(crate) i_hi: [f32; 16],
+    pub(crate) t_lo: f32,
 }
 
 /// The widest lane count of any kernel.
@@ -246,7 +270,8 @@ pub(crate) use x86::{Avx2x8, Avx512x16};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{Lanes, MAX_LANES, Mask, load_rays_scalar};
+    use super::{Aabb, Lanes, MAX_LANES, Mask, PairLanes, load_rays_scalar};
+    use crate::bvh::FAR_SCALE;
     use crate::ray::Ray;
     use glam::DVec3;
     use std::arch::x86_64::*;
@@ -518,6 +543,53 @@ mod x86 {
         fn select(m: Avx512Mask, a: Self, b: Self) -> Self {
             // mask_blend takes its third operand where the mask bit is set.
             Avx512x16(unsafe { _mm512_mask_blend_ps(m.0, b.0, a.0) })
+        }
+        /// The scalar entry test's operations lane by lane (a near lane the least of its four
+        /// corner products, a far lane the greatest), then each box's fold over its three
+        /// lanes within one 128-bit lane. The fold's order differs from the scalar one, which
+        /// can change only the sign of a zero entry distance (no term is NaN: every `1 / d`
+        /// of a group is finite), and the entry is used only to cull and to order.
+        #[inline(always)]
+        fn entry_pair(f: &PairLanes, a: &Aabb, b: &Aabb, t_hi: f32) -> Option<[Option<f32>; 2]> {
+            // SAFETY: as every block of this impl; an `Aabb` is 8 f32s (packet.rs asserts it).
+            unsafe {
+                let load = |a: &[f32; 16]| _mm512_loadu_ps(a.as_ptr());
+                let index = _mm512_loadu_si512(f.index.as_ptr() as *const __m512i);
+                let boxes = _mm512_insertf32x8::<1>(
+                    _mm512_castps256_ps512(_mm256_loadu_ps(a as *const Aabb as *const f32)),
+                    _mm256_loadu_ps(b as *const Aabb as *const f32),
+                );
+                let p = _mm512_permutexvar_ps(index, boxes);
+                let (il, ih) = (load(&f.i_lo), load(&f.i_hi));
+                let xl = _mm512_sub_ps(p, load(&f.o_hi));
+                let xh = _mm512_sub_ps(p, load(&f.o_lo));
+                let (a, b) = (_mm512_mul_ps(xl, il), _mm512_mul_ps(xl, ih));
+                let (c, d) = (_mm512_mul_ps(xh, il), _mm512_mul_ps(xh, ih));
+                let near = _mm512_min_ps(_mm512_min_ps(a, b), _mm512_min_ps(c, d));
+                let far = _mm512_max_ps(_mm512_max_ps(a, b), _mm512_max_ps(c, d));
+                let t = _mm512_mask_blend_ps(0xf0f0, near, far);
+                // Padding: t_lo in the near groups (the fold starts from it), +inf in the far.
+                let t = _mm512_mask_blend_ps(0x0808, t, _mm512_set1_ps(f.t_lo));
+                let t = _mm512_mask_blend_ps(0x8080, t, _mm512_set1_ps(f32::INFINITY));
+                // Greatest and least of each four lanes, in every one of them.
+                let hi = _mm512_max_ps(t, _mm512_permute_ps::<0xb1>(t));
+                let hi = _mm512_max_ps(hi, _mm512_permute_ps::<0x4e>(hi));
+                let lo = _mm512_min_ps(t, _mm512_permute_ps::<0xb1>(t));
+                let lo = _mm512_min_ps(lo, _mm512_permute_ps::<0x4e>(lo));
+                // Each box's exit (groups 1 and 3) beside its entry (groups 0 and 2).
+                let exit = _mm512_shuffle_f32x4::<0xb1>(lo, lo);
+                let exit = _mm512_min_ps(
+                    _mm512_set1_ps(t_hi),
+                    _mm512_mul_ps(exit, _mm512_set1_ps(FAR_SCALE)),
+                );
+                let hit = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(hi, exit);
+                let t0 = _mm512_cvtss_f32(hi);
+                let t1 = _mm_cvtss_f32(_mm512_extractf32x4_ps::<2>(hi));
+                Some([
+                    (hit & 1 != 0).then_some(t0),
+                    (hit & 0x100 != 0).then_some(t1),
+                ])
+            }
         }
         #[inline(always)]
         fn same_sign(a: Self, b: Self, c: Self) -> Avx512Mask {
