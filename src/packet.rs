@@ -290,6 +290,20 @@ fn plane(b: &Aabb, k: usize) -> f32 {
     unsafe { *(b as *const Aabb as *const f32).add(k) }
 }
 
+/// The near and far slab planes of `b` in `octant`'s order (`Packet::octant`), broadcast.
+#[inline(always)]
+fn octant_planes<V: Lanes>(b: &Aabb, k: &[usize; 6]) -> [V; 6] {
+    // Written out: a closure passed to `array::map` would not inline into the kernel.
+    [
+        V::splat(plane(b, k[0])),
+        V::splat(plane(b, k[1])),
+        V::splat(plane(b, k[2])),
+        V::splat(plane(b, k[3])),
+        V::splat(plane(b, k[4])),
+        V::splat(plane(b, k[5])),
+    ]
+}
+
 /// `+inf`: the entry distance of a lane that missed a box.
 const MISSED: f32 = f32::INFINITY;
 
@@ -574,24 +588,33 @@ impl<V: Lanes> Packet<V> {
     /// [`QueryRay::slab`]: crate::bvh::QueryRay::slab
     #[inline(always)]
     fn slab<const OCTANT: bool>(&self, b: &Aabb, live: V::M) -> (V, V::M) {
-        let (t_near, t_far) = if let (true, Some(k)) = (OCTANT, self.octant) {
+        if let (true, Some(k)) = (OCTANT, self.octant) {
             // Every valid lane picks the same planes, so pick them once: the same
             // `(plane - o) * (1 / d)` per lane as below, without the selects.
-            let t = |k: usize, o: V, i: V| V::splat(plane(b, k)).sub(o).mul(i);
-            let (nx, ny, nz) = (
-                t(k[0], self.ox, self.ix),
-                t(k[1], self.oy, self.iy),
-                t(k[2], self.oz, self.iz),
-            );
-            let (fx, fy, fz) = (
-                t(k[3], self.ox, self.ix),
-                t(k[4], self.oy, self.iy),
-                t(k[5], self.oz, self.iz),
-            );
-            self.fold(nx, ny, nz, fx, fy, fz)
-        } else {
-            self.slab_terms(b)
-        };
+            return self.slab_planes(&octant_planes(b, &k), live);
+        }
+        let (t_near, t_far) = self.slab_terms(b);
+        let hit = live.and(t_near.le(t_far));
+        (V::select(hit, t_near, V::splat(MISSED)), hit)
+    }
+
+    /// [`Packet::slab`] of a box whose near and far planes the caller has broadcast already
+    /// (`planes`: near x, y, z, far x, y, z in the packet's octant): a group's packets share
+    /// the octant, so at a leaf the planes are loaded once for all of them.
+    #[inline(always)]
+    fn slab_planes(&self, planes: &[V; 6], live: V::M) -> (V, V::M) {
+        let t = |k: usize, o: V, i: V| planes[k].sub(o).mul(i);
+        let (nx, ny, nz) = (
+            t(0, self.ox, self.ix),
+            t(1, self.oy, self.iy),
+            t(2, self.oz, self.iz),
+        );
+        let (fx, fy, fz) = (
+            t(3, self.ox, self.ix),
+            t(4, self.oy, self.iy),
+            t(5, self.oz, self.iz),
+        );
+        let (t_near, t_far) = self.fold(nx, ny, nz, fx, fy, fz);
         let hit = live.and(t_near.le(t_far));
         (V::select(hit, t_near, V::splat(MISSED)), hit)
     }

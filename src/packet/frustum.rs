@@ -215,11 +215,12 @@ pub(super) fn traverse<V: Lanes, const ANY_HIT: bool>(
             let node = &nodes[index];
             if node.is_leaf() {
                 let (first, count) = (node.first_index as usize, node.prim_count as usize);
+                let planes = super::octant_planes(node.aabb(), &f.octant);
                 for (p, q) in ps.iter_mut().zip(qs.iter_mut()) {
                     if p.pending == 0 {
                         continue;
                     }
-                    let (_, live) = p.slab::<true>(node.aabb(), V::mask(p.pending));
+                    let (_, live) = p.slab_planes(&planes, V::mask(p.pending));
                     if live.bits() != 0 {
                         p.leaf::<ANY_HIT>(q, tris, ids, first, count, live);
                     }
