@@ -247,8 +247,6 @@ struct Packet<V: Lanes> {
     /// lane's, as that lane holds it (a sum over the lanes cost three horizontal reductions
     /// per packet, and the lanes of a coherent packet are within [`COHERENT_COS`] of it).
     mean_dir: Vec3A,
-    /// `mean_dir` normalised.
-    unit_dir: Vec3A,
     /// Lanes still looking for a hit.
     pending: u32,
     /// Every `t_max` is `+inf`: the lanes' bests started as [`Hit::MISS`] and need no
@@ -531,7 +529,6 @@ impl<V: Lanes> Packet<V> {
             coherent: !spread([dx, dy, dz], mean_dir, pending),
             octant,
             mean_dir,
-            unit_dir: mean_dir.normalize_or_zero(),
             pending,
             unbounded,
             lane_accept: unbounded && f64::from(after[0].t as f32) == after[0].t,

@@ -98,7 +98,7 @@ impl Frustum {
                 lo[k] = lo[k].min(V::select(m, v, inf));
                 hi[k] = hi[k].max(V::select(m, v, neg));
             }
-            mean_dir += p.unit_dir;
+            mean_dir += p.mean_dir;
         }
         // A loop, not `array::map`: its closure would not inline into the target-feature
         // kernel, and the intrinsics in `reduce` with it.
@@ -110,10 +110,17 @@ impl Frustum {
         if !r[3..6].iter().all(|(l, h)| l.is_finite() && h.is_finite()) {
             return None;
         }
-        let mean = mean_dir.normalize_or_zero();
-        let coherent = ps
-            .iter()
-            .all(|p| p.pending == 0 || p.unit_dir.dot(mean) >= GROUP_COS);
+        // Within GROUP_COS of the sum of the packets' directions, tested squared as
+        // `packet.rs`'s `spread` does: no square root or division per packet.
+        let m2 = mean_dir.length_squared();
+        let coherent = m2 > 0.0
+            && m2.is_finite()
+            && ps.iter().all(|p| {
+                let dm = p.mean_dir.dot(mean_dir);
+                p.pending == 0
+                    || (dm >= 0.0
+                        && dm * dm >= GROUP_COS * GROUP_COS * p.mean_dir.length_squared() * m2)
+            });
         // Tests group every packet the bounds allow, however spread: wide intervals exercise
         // the conservative test on every ray set.
         #[cfg(test)]
