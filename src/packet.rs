@@ -13,9 +13,13 @@
 //!   order cannot change it. Per lane, the slab test gives the single-ray test's entry
 //!   distance and verdict (NaN terms dropped, the far plane scaled by `FAR_SCALE`), and the
 //!   watertight test computes the same IEEE operations in the same order (Rust never contracts
-//!   `a * b + c` into an FMA), so a SIMD lane and the scalar code round identically. Lanes whose
-//!   edge functions hit exactly 0 take the scalar test itself (its f64 fallback), and the
-//!   acceptance of a hit (`t`, the key, ties on the id) is the scalar f64 code.
+//!   `a * b + c` into an FMA), so a SIMD lane and the scalar code round identically; its
+//!   inside test reads the edge functions' sign bits, which decides as the scalar comparisons
+//!   do for every lane whose `t` can be accepted (`Packet::triangle`). Lanes whose edge
+//!   functions hit exactly 0 take the scalar test itself (its f64 fallback). A hit is accepted
+//!   by the scalar f64 rule (`t`, the key, ties on the id), or, in packets with one key and no
+//!   `t_max` (camera rays), by f32 comparisons in the lanes that decide exactly as it does,
+//!   ties left to it (`Packet::take`).
 //! - **Kernels** are one generic body over a lane vector type (`lanes.rs`: 16 lanes in
 //!   AVX-512 registers with `k`-register masks, 8 in AVX2 registers, 8 in plain arrays),
 //!   compiled for AVX-512, AVX2 or plain SSE2 through `#[target_feature]` entry points; which
@@ -23,7 +27,7 @@
 //!   do not depend on the build.
 //! - **Traversal**: a shared stack of (node, per-lane entry distance); a lane is alive at a node
 //!   while its entry distance is within its own current bound; the nearer child along the
-//!   packet's mean direction is visited first and the other pushed. When every valid lane has
+//!   packet's direction (its first valid lane's) is visited first and the other pushed. When every valid lane has
 //!   the same direction signs (nearly every camera and point-light shadow packet) the near and
 //!   far slab planes are chosen once per packet, as Embree's `nearX`/`farX` offsets. A leaf's
 //!   triangles are tested against all alive lanes; the division for `t` is done only when a

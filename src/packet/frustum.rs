@@ -20,7 +20,9 @@
 //! monotone again; so its entry distance is at least the interval fold's `tn` and its exit at
 //! most the interval fold's `tf`, and `tn > tf` means no lane meets the box. Lanes whose
 //! `1 / d` is not finite (an axis-parallel direction, where `0 * inf` gives the NaN terms the
-//! scalar fold drops) would break the argument: such packets are not grouped.
+//! scalar fold drops) would break the argument: such packets are not grouped. The AVX-512
+//! kernel tests a node's two children in one register (`Lanes::entry_pair`) with the same
+//! terms; only the order of each fold differs, which changes at most the sign of a zero.
 
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
