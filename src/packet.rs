@@ -263,6 +263,12 @@ struct Packet<V: Lanes> {
     lane_accept: bool,
     /// With `lane_accept`: each lane's best `t` so far (`q.best[l].t` as f32, exact).
     best_t: V,
+    /// With `lane_accept`, for closest hits: each lane's best hit so far lives here, not in
+    /// `q.best`, and is written there once after the walk ([`Packet::write_hits`]): `best_t`
+    /// and these, the prim id's bits in an f32 lane.
+    best_prim: V,
+    best_u: V,
+    best_v: V,
     /// With `lane_accept`: the key's `t`.
     after_t: f32,
 }
@@ -537,6 +543,9 @@ impl<V: Lanes> Packet<V> {
             unbounded,
             lane_accept: unbounded && f64::from(after[0].t as f32) == after[0].t,
             best_t: inf,
+            best_prim: V::splat(f32::from_bits(NO_PRIM)),
+            best_u: zero,
+            best_v: zero,
             after_t: after[0].t as f32,
         })
     }
@@ -713,14 +722,28 @@ impl<V: Lanes> Packet<V> {
     ) {
         // f32 -> f64 is exact, so these comparisons see the triangle's own t.
         let t = f64::from(t);
-        let best = &mut q.best[l];
-        let better = t < best.t || (t == best.t && id < best.prim);
+        let in_lanes = !ANY_HIT && self.lane_accept;
+        let (best_t, best_prim) = if in_lanes {
+            let (mut bt, mut bp) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
+            self.best_t.store(&mut bt);
+            self.best_prim.store(&mut bp);
+            (f64::from(bt[l]), bp[l].to_bits())
+        } else {
+            (q.best[l].t, q.best[l].prim)
+        };
+        let better = t < best_t || (t == best_t && id < best_prim);
         if !(better && q.after[l].precedes(t, id)) {
             return;
         }
         let (u, v) = uv();
-        *best = Hit { t, prim: id, u, v };
         let lane = V::mask(1 << l);
+        if in_lanes {
+            self.best_prim = V::select(lane, V::splat(f32::from_bits(id)), self.best_prim);
+            self.best_u = V::select(lane, V::splat(u), self.best_u);
+            self.best_v = V::select(lane, V::splat(v), self.best_v);
+        } else {
+            q.best[l] = Hit { t, prim: id, u, v };
+        }
         if self.lane_accept {
             self.best_t = V::select(lane, V::splat(t as f32), self.best_t);
         }
@@ -737,35 +760,29 @@ impl<V: Lanes> Packet<V> {
     /// the rule's verdict wherever neither comparison ties. Returns the lanes where one ties
     /// (`t == after_t` or `t == best_t`: the id decides), for [`Packet::accept`] itself.
     #[inline(always)]
-    fn take(&mut self, q: &mut Query<'_>, inside: u32, t: V, u: V, v: V, id: u32) -> u32 {
+    fn take(&mut self, inside: u32, t: V, u: V, v: V, id: u32) -> u32 {
         let inside = V::mask(inside);
         let tie = inside.and(t.eq(V::splat(self.after_t)).or(t.eq(self.best_t)));
         let take = inside
             .and(t.gt(V::splat(self.after_t)))
             .and(t.lt(self.best_t));
-        let mut todo = take.bits();
-        if todo != 0 {
+        if take.bits() != 0 {
             self.best_t = V::select(take, t, self.best_t);
+            self.best_prim = V::select(take, V::splat(f32::from_bits(id)), self.best_prim);
+            self.best_u = V::select(take, u, self.best_u);
+            self.best_v = V::select(take, v, self.best_v);
             // upper_bound of each lane's t (t is an f32, so its `as f32` is t itself).
             let bound = t.mul(V::splat(UPPER_SCALE)).min(V::splat(f32::MAX));
             self.t_hi = V::select(take, bound, self.t_hi);
-            let (mut ta, mut ua, mut va) =
-                ([0.0f32; MAX_LANES], [0.0; MAX_LANES], [0.0; MAX_LANES]);
-            t.store(&mut ta);
-            u.store(&mut ua);
-            v.store(&mut va);
-            while todo != 0 {
-                let l = todo.trailing_zeros() as usize;
-                todo &= todo - 1;
-                q.best[l] = Hit {
-                    t: f64::from(ta[l]),
-                    prim: id,
-                    u: ua[l],
-                    v: va[l],
-                };
-            }
         }
         tie.bits()
+    }
+
+    /// Writes the hits a closest-hit `lane_accept` packet kept in its lanes to `best` (one per
+    /// ray; a lane that took none writes [`Hit::MISS`], which its starting lanes hold).
+    #[inline(always)]
+    fn write_hits(&self, best: &mut [Hit]) {
+        V::store_hits(self.best_t, self.best_prim, self.best_u, self.best_v, best);
     }
 
     /// Tests the triangles `first..first + count` of the leaf order against the `live` lanes.
@@ -811,7 +828,7 @@ impl<V: Lanes> Packet<V> {
                     // Every lane that is inside and needs no tie-break is decided here; the
                     // rest join the exact-fallback lanes below.
                     let (uq, vq) = (e.e1.div(e.det), e.e2.div(e.det));
-                    inside = self.take(q, inside, tq, uq, vq, id);
+                    inside = self.take(inside, tq, uq, vq, id);
                     if inside | zero == 0 {
                         continue;
                     }
@@ -958,6 +975,10 @@ fn run<V: Lanes, const ANY_HIT: bool>(
         }
         // A lane that took no hit still holds its (t_max, NO_PRIM) start: make it a miss.
         for (p, q) in packets.iter().zip(&mut queries) {
+            if !ANY_HIT && p.lane_accept {
+                p.write_hits(q.best);
+                continue;
+            }
             if p.unbounded {
                 continue;
             }

@@ -24,7 +24,7 @@
 //! `#[inline(always)]` so that they inline into those entry points, where the intrinsics can
 //! be inlined too (a helper carrying no target feature cannot inline an intrinsic by itself).
 
-use crate::ray::Ray;
+use crate::ray::{Hit, Ray};
 use obvhs::aabb::Aabb;
 
 /// A lane mask.
@@ -98,6 +98,12 @@ pub(crate) trait Lanes: Copy {
     fn entry_pair(_f: &PairLanes, _a: &Aabb, _b: &Aabb, _t_hi: f32) -> Option<[Option<f32>; 2]> {
         None
     }
+    /// `out[l] = Hit { t: t[l] as f64, prim: prim[l]'s bits, u: u[l], v: v[l] }` for each of
+    /// the first `out.len()` lanes (at most `N`).
+    #[inline(always)]
+    fn store_hits(t: Self, prim: Self, u: Self, v: Self, out: &mut [Hit]) {
+        store_hits_scalar(t, prim, u, v, out)
+    }
     /// `as f32` of the rays' origins and directions as lanes `[ox, oy, oz, dx, dy, dz]`, lane
     /// `l` from `rays[l]` (at most `N` rays); lanes without a ray get origin 0 and direction
     /// (0, 0, 1).
@@ -106,6 +112,71 @@ pub(crate) trait Lanes: Copy {
         load_rays_scalar(rays)
     }
 }
+
+/// [`Lanes::store_hits`] one lane at a time.
+#[inline(always)]
+fn store_hits_scalar<V: Lanes>(t: V, prim: V, u: V, v: V, out: &mut [Hit]) {
+    let mut a = [[0.0f32; MAX_LANES]; 4];
+    t.store(&mut a[0]);
+    prim.store(&mut a[1]);
+    u.store(&mut a[2]);
+    v.store(&mut a[3]);
+    for (l, h) in out.iter_mut().enumerate().take(V::N) {
+        *h = Hit {
+            t: f64::from(a[0][l]),
+            prim: a[1][l].to_bits(),
+            u: a[2][l],
+            v: a[3][l],
+        };
+    }
+}
+
+/// Where each 32-bit word of sixteen consecutive [`Hit`]s comes from, for the AVX-512
+/// [`Lanes::store_hits`]: word `16 k + j` of the block is output register `k`'s lane `j`.
+/// `t`: its index among the 32 words of the sixteen `t`s as f64; `pu`: `prim` (0..16) or `u`
+/// (16..32); `v`: `v`'s lane; the masks pick `t` words and `v` words (the rest, prim, u and the
+/// padding, from `pu`). Built from the field offsets, so Rust's layout of `Hit` is read, not
+/// assumed.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+struct HitWords {
+    t: [[u32; 16]; 6],
+    pu: [[u32; 16]; 6],
+    v: [[u32; 16]; 6],
+    t_mask: [u16; 6],
+    v_mask: [u16; 6],
+}
+
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+const HIT_WORDS: HitWords = {
+    use std::mem::{offset_of, size_of};
+    assert!(size_of::<Hit>() == 24 && offset_of!(Hit, t) % 4 == 0);
+    let (ot, op) = (offset_of!(Hit, t) / 4, offset_of!(Hit, prim) / 4);
+    let (ou, ov) = (offset_of!(Hit, u) / 4, offset_of!(Hit, v) / 4);
+    let mut w = HitWords {
+        t: [[0; 16]; 6],
+        pu: [[0; 16]; 6],
+        v: [[0; 16]; 6],
+        t_mask: [0; 6],
+        v_mask: [0; 6],
+    };
+    let mut i = 0;
+    while i < 96 {
+        let (k, j, hit, slot) = (i / 16, i % 16, (i / 6) as u32, i % 6);
+        if slot == ot || slot == ot + 1 {
+            w.t[k][j] = 2 * hit + (slot - ot) as u32;
+            w.t_mask[k] |= 1 << j;
+        } else if slot == ov {
+            w.v[k][j] = hit;
+            w.v_mask[k] |= 1 << j;
+        } else if slot == ou {
+            w.pu[k][j] = 16 + hit;
+        } else if slot == op {
+            w.pu[k][j] = hit;
+        }
+        i += 1;
+    }
+    w
+};
 
 /// [`Lanes::load_rays`] one value at a time.
 #[inline(always)]
@@ -270,7 +341,10 @@ pub(crate) use x86::{Avx2x8, Avx512x16};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{Aabb, Lanes, MAX_LANES, Mask, PairLanes, load_rays_scalar};
+    use super::{
+        Aabb, HIT_WORDS, Hit, Lanes, MAX_LANES, Mask, PairLanes, load_rays_scalar,
+        store_hits_scalar,
+    };
     use crate::bvh::FAR_SCALE;
     use crate::ray::Ray;
     use glam::DVec3;
@@ -589,6 +663,40 @@ mod x86 {
                     (hit & 1 != 0).then_some(t0),
                     (hit & 0x100 != 0).then_some(t1),
                 ])
+            }
+        }
+        /// Sixteen hits as six whole-line stores: each output register of 16 words is
+        /// permuted from the widened `t` (two registers), `prim` and `u` (one two-source
+        /// permute), and `v`, after [`HIT_WORDS`]' tables.
+        #[inline(always)]
+        fn store_hits(t: Self, prim: Self, u: Self, v: Self, out: &mut [Hit]) {
+            if out.len() < 16 {
+                return store_hits_scalar(t, prim, u, v, out);
+            }
+            let w = &HIT_WORDS;
+            // SAFETY: as every block of this impl; `out` holds 16 `Hit`s, 96 words (asserted
+            // with the tables), written by six unaligned 64-byte stores.
+            unsafe {
+                let t0 = _mm512_castpd_si512(_mm512_cvtps_pd(_mm512_castps512_ps256(t.0)));
+                let t1 = _mm512_castpd_si512(_mm512_cvtps_pd(_mm512_extractf32x8_ps::<1>(t.0)));
+                let (p, u, v) = (
+                    _mm512_castps_si512(prim.0),
+                    _mm512_castps_si512(u.0),
+                    _mm512_castps_si512(v.0),
+                );
+                let base = out.as_mut_ptr() as *mut i32;
+                for k in 0..6 {
+                    let load = |a: &[u32; 16]| _mm512_loadu_si512(a.as_ptr() as *const __m512i);
+                    let a = _mm512_permutex2var_epi32(t0, load(&w.t[k]), t1);
+                    let b = _mm512_permutex2var_epi32(p, load(&w.pu[k]), u);
+                    let c = _mm512_permutexvar_epi32(load(&w.v[k]), v);
+                    let r = _mm512_mask_blend_epi32(
+                        w.t_mask[k],
+                        _mm512_mask_blend_epi32(w.v_mask[k], b, c),
+                        a,
+                    );
+                    _mm512_storeu_si512(base.add(16 * k) as *mut __m512i, r);
+                }
             }
         }
         #[inline(always)]
