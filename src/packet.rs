@@ -261,7 +261,8 @@ struct Packet<V: Lanes> {
     /// `t` is an f32 too (`after_t`), so f32 comparisons decide exactly what the scalar rule's
     /// f64 ones do.
     lane_accept: bool,
-    /// With `lane_accept`: each lane's best `t` so far (`q.best[l].t` as f32, exact).
+    /// With `lane_accept`: each lane's best `t` so far, an f32 value (for any-hit queries it
+    /// mirrors `q.best[l].t`; for closest hits it is the record, with the three below).
     best_t: V,
     /// With `lane_accept`, for closest hits: each lane's best hit so far lives here, not in
     /// `q.best`, and is written there once after the walk ([`Packet::write_hits`]): `best_t`
