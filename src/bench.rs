@@ -12,14 +12,18 @@
 //!   warm-up; wall time, and the child's peak resident memory from `wait4`'s `ru_maxrss`.
 //!   The child gets the same `--bvh` and `--shading` as the renders in this process.
 //! - `--vs-mitsuba` renders the same scenes with Mitsuba 3 in the same run: the exported scene
-//!   (`refshade export`) through `benches/mitsuba_time.py` (render alone, after a warm-up, in
-//!   one Python process) and `tests/mitsuba/render.py` (the whole process), both with the
-//!   independent sampler at the same spp, and prints the ratios (> 1: refshade is faster).
+//!   (`refshade export`) through `benches/mitsuba_time.py --serve` (render alone, after a
+//!   warm-up, in one Python process, each of its renders alternated with one of refshade's:
+//!   `bench/mitsuba.rs`) and `tests/mitsuba/render.py` (the whole process), both with the
+//!   independent sampler at the same spp, and prints the ratios (> 1: refshade is faster):
+//!   of the medians, and per pair.
 //!
 //! The scenes are read relative to the repository root (`--root`, default the current
 //! directory): benches/scenes/*.toml and scenes/default.toml. `--scene FILE` (with optional
 //! `--spp`, `--width`, `--height`) times one scene instead, for scaling measurements. The
 //! table is Markdown.
+
+mod mitsuba;
 
 use crate::bvh::{BuildQuality, Traversal};
 use crate::error::{Error, Result};
@@ -161,6 +165,63 @@ impl Timing {
     fn cell(&self) -> String {
         format!("{:.3} ({:.3}-{:.3})", self.median, self.min, self.max)
     }
+
+    /// [`Timing::cell`] for ratios.
+    fn cell_ratio(&self) -> String {
+        format!("{:.2} ({:.2}-{:.2})", self.median, self.min, self.max)
+    }
+}
+
+/// Renders timed in pairs with Mitsuba's (bench/mitsuba.rs).
+struct Paired {
+    /// Mitsuba's render alone.
+    theirs: Timing,
+    /// Mitsuba's time over refshade's, pair by pair (> 1: refshade is faster).
+    ratio: Timing,
+}
+
+/// [`time_renders`] with each of the `runs` renders paired with one of `server`'s, the order
+/// inside a pair alternating. When the server fails (to start or later), the error is
+/// returned beside refshade's own timings, which finish alone.
+fn time_pairs(
+    scene: &Scene,
+    opts: &RenderOptions,
+    runs: usize,
+    server: Result<mitsuba::Server>,
+) -> Result<(Timing, Image, Result<Paired>)> {
+    let (image, _) = render(scene, opts)?;
+    let mut server = server;
+    let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+    let timed = |ours: &mut Vec<f64>| -> Result<()> {
+        let start = Instant::now();
+        render(scene, opts)?;
+        ours.push(start.elapsed().as_secs_f64());
+        Ok(())
+    };
+    for i in 0..runs {
+        let Ok(s) = server.as_mut() else {
+            timed(&mut ours)?;
+            continue;
+        };
+        let first_theirs = i % 2 == 1;
+        let mut theirs_once = || s.render().map(|t| theirs.push(t));
+        let outcome = if first_theirs {
+            let r = theirs_once();
+            timed(&mut ours)?;
+            r
+        } else {
+            timed(&mut ours)?;
+            theirs_once()
+        };
+        if let Err(e) = outcome {
+            server = Err(e);
+        }
+    }
+    let paired = server.map(|_| Paired {
+        ratio: Timing::of(theirs.iter().zip(&ours).map(|(t, o)| t / o).collect()),
+        theirs: Timing::of(theirs),
+    });
+    Ok((Timing::of(ours), image, paired))
 }
 
 /// A table cell: `f` of the figure, or "-" when it was not measured (`--no-process`).
@@ -319,66 +380,6 @@ fn time_processes(mut cmd: impl FnMut() -> Command, runs: usize) -> Result<(Timi
     Ok((Timing::of(t), peak))
 }
 
-/// Mitsuba's figures for one case: render alone and whole process.
-struct Mitsuba {
-    render: Timing,
-    /// None under `--no-process`.
-    process: Option<Timing>,
-}
-
-/// Mitsuba's timings of one scene; its whole process only when `process` (else None).
-fn mitsuba(
-    root: &Path,
-    json: &Path,
-    exr: &Path,
-    spp: u32,
-    runs: usize,
-    process: bool,
-) -> Result<Mitsuba> {
-    let out = Command::new("python3")
-        .arg(root.join("benches/mitsuba_time.py"))
-        .arg(json)
-        .args(["--spp", &spp.to_string(), "--runs", &runs.to_string()])
-        .output()
-        .map_err(|e| Error::runtime(None, format!("cannot run python3: {e}")))?;
-    if !out.status.success() {
-        return Err(Error::runtime(
-            None,
-            format!(
-                "benches/mitsuba_time.py failed: {}",
-                String::from_utf8_lossy(&out.stderr).trim()
-            ),
-        ));
-    }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
-        .map_err(|e| Error::runtime(None, format!("mitsuba_time.py output: {e}")))?;
-    let seconds: Vec<f64> = v["seconds"]
-        .as_array()
-        .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
-        .unwrap_or_default();
-    let process = if process {
-        let (t, _) = time_processes(
-            || {
-                let mut c = Command::new("python3");
-                c.arg(root.join("tests/mitsuba/render.py"))
-                    .arg(json)
-                    .arg("-o")
-                    .arg(exr)
-                    .args(["--spp", &spp.to_string(), "--sampler", "independent"]);
-                c
-            },
-            runs,
-        )?;
-        Some(t)
-    } else {
-        None
-    };
-    Ok(Mitsuba {
-        render: Timing::of(seconds),
-        process,
-    })
-}
-
 /// What one table row renders: name, scene path, spp, width, height (None: the scene's).
 /// Name, scene file, spp, width, height and reference image of one row.
 type Row = (
@@ -416,8 +417,11 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     let mut header = "| scene | resolution | spp | triangles | load + build s | render s, median (range) | M samples/s | process s, median (range) | peak MB | error vs reference, RMSE / max |".to_string();
     let mut rule = "|---|---|---|---|---|---|---|---|---|---|".to_string();
     if opts.vs_mitsuba {
-        header.push_str(" Mitsuba render s | Mitsuba process s | render ratio | process ratio |");
-        rule.push_str("---|---|---|---|");
+        header.push_str(
+            " Mitsuba render s | Mitsuba process s | render ratio | process ratio | \
+             render ratio per pair, median (range) |",
+        );
+        rule.push_str("---|---|---|---|---|");
     }
     report.push_str(&header);
     report.push('\n');
@@ -533,14 +537,12 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                 return Err(Error::runtime(Some(&json), "mitsuba_time.py --hdr failed"));
             }
             let exr = tmp.join(format!("{name}-{spp}-mitsuba.exr"));
-            Some(mitsuba(
-                &opts.root,
-                &json,
-                &exr,
-                spp,
-                opts.runs,
-                !opts.no_process,
-            ))
+            let process = if opts.no_process {
+                Ok(None)
+            } else {
+                mitsuba::process(&opts.root, &json, &exr, spp, opts.runs).map(Some)
+            };
+            Some((json, process))
         } else {
             None
         };
@@ -564,7 +566,19 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         let load_s = start.elapsed().as_secs_f64();
         let cam = &scene.camera;
         let samples = cam.width as f64 * cam.height as f64 * spp as f64;
-        let (r, image) = time_renders(&scene, &ropts, opts.runs)?;
+        // Mitsuba's render alone, alternated with refshade's (bench/mitsuba.rs).
+        let (r, image, theirs) = match m {
+            None => {
+                let (r, image) = time_renders(&scene, &ropts, opts.runs)?;
+                (r, image, None)
+            }
+            Some((json, process)) => {
+                let log = tmp.join(format!("{name}-{spp}-mitsuba.log"));
+                let server = mitsuba::Server::start(&opts.root, &json, spp, log);
+                let (r, image, paired) = time_pairs(&scene, &ropts, opts.runs, server)?;
+                (r, image, Some(paired.and_then(|p| Ok((p, process?)))))
+            }
+        };
         let error = match reference {
             None => "-".to_string(),
             Some(file) => {
@@ -589,21 +603,22 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             cell(peak, |p| format!("{:.0}", p as f64 / (1 << 20) as f64)),
             error
         );
-        match m {
-            Some(Ok(m)) => row.push_str(&format!(
-                " {} | {} | {:.2} | {} |",
-                m.render.cell(),
-                cell(m.process, |t| t.cell()),
-                m.render.median / r.median,
-                cell(m.process.zip(process), |(theirs, ours)| format!(
+        match theirs {
+            Some(Ok((p, process_m))) => row.push_str(&format!(
+                " {} | {} | {:.2} | {} | {} |",
+                p.theirs.cell(),
+                cell(process_m, |t| t.cell()),
+                p.theirs.median / r.median,
+                cell(process_m.zip(process), |(theirs, ours)| format!(
                     "{:.2}",
                     theirs.median / ours.median
-                ))
+                )),
+                p.ratio.cell_ratio(),
             )),
             Some(Err(e)) => {
                 let e = e.to_string();
                 let last = e.lines().last().unwrap_or("").to_string();
-                row.push_str(&format!(" not measured: {last} | | | |"));
+                row.push_str(&format!(" not measured: {last} | | | | |"));
             }
             None => {}
         }

@@ -823,6 +823,26 @@ def test_cli_rejects_what_mitsuba_cannot_express():
     assert proc.returncode == 2 and 'square' in proc.stderr
 
 
+def test_bench_server_renders_once_per_request_and_ends_with_its_input():
+    # benches/mitsuba_time.py --serve, which `refshade bench --vs-mitsuba` alternates with its
+    # own renders: one ready line, then one timing per request line, exit 0 at end of input.
+    doc, _ = _sphere_scene('blinn')
+    serve = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'benches',
+                         'mitsuba_time.py')
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, 'scene.json')
+        with open(path, 'w') as f:
+            json.dump(doc, f)
+        proc = subprocess.run([sys.executable, serve, path, '--spp', '4', '--serve'],
+                              input='render\nrender\nrender\n', capture_output=True, text=True,
+                              timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    lines = [json.loads(l) for l in proc.stdout.splitlines()]
+    assert lines[0] == {'ready': True}, lines
+    assert len(lines) == 4, lines
+    assert all(set(l) == {'seconds'} and 0 < l['seconds'] < 600 for l in lines[1:]), lines
+
+
 def _main():
     tests = [(name, f) for name, f in sorted(globals().items())
              if name.startswith('test_') and callable(f)]
