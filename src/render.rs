@@ -17,6 +17,8 @@ use glam::{DVec3, DVec4};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::io::IsTerminal;
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 #[derive(Clone, Debug)]
@@ -117,19 +119,36 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
             .progress_chars("=> "),
     );
     let show = opts.progress && std::io::stderr().is_terminal();
-    let results: Vec<TileResult> = pool.install(|| {
-        tiles
-            .par_iter()
-            .map_init(TileBuffers::default, |buffers, t| {
-                let r = render_tile(scene, t, buffers);
-                if show && bar.is_hidden() && start.elapsed() > PROGRESS_DELAY {
-                    bar.set_draw_target(ProgressDrawTarget::stderr());
-                }
-                bar.inc(1);
-                r
-            })
-            .collect()
+    // Tiles are handed out one at a time from a shared counter, to one loop per worker that
+    // keeps its buffers from tile to tile (as Mitsuba's block scheduler does). rayon's
+    // `par_iter` instead splits the tiles into a few long runs at the start (a quarter of the
+    // image per run on two threads) and splits a run further only when another worker steals
+    // it, so when one worker lost its core mid-run the other waited for it at the end. On
+    // this shared machine, in 32 renders of the headline at 64 spp (0.25-0.3 s each), the two
+    // workers' last tiles ended a median 4 and 18 ms apart (two runs) and at most 126 ms;
+    // handed out one at a time, at most 0.3 ms (results/performance.md, session 9).
+    // `with_max_len(1)` evened them too but gave every tile new buffers (map_init's state is
+    // per job), and measured 4 % slower in a paired run.
+    let next = AtomicUsize::new(0);
+    let slots: Vec<OnceLock<TileResult>> = tiles.iter().map(|_| OnceLock::new()).collect();
+    pool.broadcast(|_| {
+        let mut buffers = TileBuffers::default();
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some(t) = tiles.get(i) else {
+                break;
+            };
+            let _ = slots[i].set(render_tile(scene, t, &mut buffers));
+            if show && bar.is_hidden() && start.elapsed() > PROGRESS_DELAY {
+                bar.set_draw_target(ProgressDrawTarget::stderr());
+            }
+            bar.inc(1);
+        }
     });
+    let results: Vec<TileResult> = slots
+        .into_iter()
+        .map(|s| s.into_inner().expect("every tile is rendered once"))
+        .collect();
     bar.finish_and_clear();
 
     let mut image = Image::new(cam.width, cam.height);
@@ -261,6 +280,9 @@ fn layers(scene: &Scene) -> Vec<LayerData> {
     let (w, h) = (cam.width, cam.height);
     let rows: Vec<Vec<Option<crate::surface::Surface>>> = (0..h)
         .into_par_iter()
+        // A row per job (no per-job state here), for the reason the tiles in `render` are
+        // handed out one at a time.
+        .with_max_len(1)
         .map(|y| {
             (0..w)
                 .map(|x| first_surface(scene, &cam.ray(x as f64 + 0.5, y as f64 + 0.5)))

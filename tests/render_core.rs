@@ -151,12 +151,15 @@ fn output_is_bit_identical_at_any_thread_count_and_tile_size() {
     let b = render_with(&s, 2, 16);
     let c = render_with(&s, 2, 7);
     let d = render_with(&s, 1, 1);
+    // More workers than cores, each taking tiles from the shared counter as it frees up.
+    let e = render_with(&s, 3, 5);
     let bits = |img: &refshade::film::Image| -> Vec<u32> {
         img.pixels.iter().flatten().map(|v| v.to_bits()).collect()
     };
     assert_eq!(bits(&a), bits(&b));
     assert_eq!(bits(&a), bits(&c));
     assert_eq!(bits(&a), bits(&d));
+    assert_eq!(bits(&a), bits(&e));
     // The scene is not trivial: shadows, translucency and several objects show up.
     let distinct: std::collections::BTreeSet<u32> = bits(&a).into_iter().collect();
     assert!(distinct.len() > 500, "{}", distinct.len());
