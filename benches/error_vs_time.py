@@ -7,8 +7,9 @@ Both render benches/scenes/sphere100k.toml (no shadows, clamp = "none": Mitsuba 
 HDR) with independent samples at
 1, 4, 16 and 64 spp; RMSE (RGB, linear) is taken against one refshade reference at 1024 spp
 (jittered, another seed), whose own noise is 1/16 of the 64-spp variance. Times are render
-alone after a warm-up, the median of 3: `refshade bench --scene ... --no-process` and
-benches/mitsuba_time.py. Mitsuba's images are read with its own Bitmap (EXR).
+alone after a warm-up, medians of 5 renders each, timed in pairs (one refshade render, one
+Mitsuba render, alternating) by `refshade bench --scene ... --no-process --vs-mitsuba`.
+Mitsuba's images are read with its own Bitmap (EXR).
 """
 
 import json
@@ -35,11 +36,13 @@ def read_exr(path):
     return np.array(mi.Bitmap(path), dtype=np.float64)[..., :3]
 
 
-def refshade_time(exe, spp):
-    out = subprocess.run([exe, 'bench', '--scene', SCENE, '--spp', str(spp), '--runs', '3',
-                          '--no-process'], capture_output=True, text=True, check=True).stdout
-    row = [line for line in out.splitlines() if line.startswith('| sphere')][0]
-    return float(row.split('|')[6].split()[0])
+def paired_times(exe, spp):
+    """(refshade, Mitsuba) render-alone medians, timed in pairs in one run."""
+    out = subprocess.run([exe, 'bench', '--scene', SCENE, '--spp', str(spp), '--runs', '5',
+                          '--no-process', '--vs-mitsuba'], capture_output=True, text=True,
+                         check=True).stdout
+    row = [line for line in out.splitlines() if line.startswith('| sphere')][0].split('|')
+    return float(row[6].split()[0]), float(row[11].split()[0])
 
 
 def main():
@@ -54,24 +57,22 @@ def main():
     subprocess.run([exe, 'export', SCENE, '-o', js], check=True)
     subprocess.run([sys.executable, os.path.join(HERE, 'mitsuba_time.py'), js, '--hdr', js],
                    check=True)
-    print('renderer,spp,seconds,rmse')
+    rows = {'refshade': [], 'mitsuba': []}
     for spp in SPPS:
         img = os.path.join(tmp, f'r{spp}.exr')
         subprocess.run([exe, 'render', SCENE, '-o', img, '--spp', str(spp), '--sampler',
                         'random', '--seed', '1', '--quiet'], check=True)
-        rmse = float(np.sqrt(np.mean((read_exr(img) - reference) ** 2)))
-        print(f'refshade,{spp},{refshade_time(exe, spp):.4f},{rmse:.6g}', flush=True)
-    for spp in SPPS:
+        ours = float(np.sqrt(np.mean((read_exr(img) - reference) ** 2)))
         img = os.path.join(tmp, f'm{spp}.exr')
         subprocess.run([sys.executable, os.path.join(ROOT, 'tests', 'mitsuba', 'render.py'), js,
                         '-o', img, '--spp', str(spp), '--sampler', 'independent', '--seed', '1'],
                        check=True, capture_output=True)
-        rmse = float(np.sqrt(np.mean((read_exr(img) - reference) ** 2)))
-        t = json.loads(subprocess.run(
-            [sys.executable, os.path.join(HERE, 'mitsuba_time.py'), js, '--spp', str(spp),
-             '--runs', '3'], capture_output=True, text=True, check=True).stdout)['median']
-        print(f'mitsuba,{spp},{t:.4f},{rmse:.6g}', flush=True)
-
+        theirs = float(np.sqrt(np.mean((read_exr(img) - reference) ** 2)))
+        t_ours, t_theirs = paired_times(exe, spp)
+        rows['refshade'].append(f'refshade,{spp},{t_ours:.4f},{ours:.6g}')
+        rows['mitsuba'].append(f'mitsuba,{spp},{t_theirs:.4f},{theirs:.6g}')
+    print('renderer,spp,seconds,rmse')
+    print('\n'.join(rows['refshade'] + rows['mitsuba']))
 
 if __name__ == '__main__':
     main()

@@ -180,6 +180,13 @@ struct Paired {
     ratio: Timing,
 }
 
+/// The pause before each render timed in a pair. Mitsuba's process keeps a core busy for
+/// about 20 ms after each render (its threads' CPU time from /proc/PID/task/*/schedstat in
+/// 20 ms windows after a reply: 20.2-21.6 ms in the first window, none in the next nine), so a
+/// refshade render started at once would share the machine with it. refshade's workers end
+/// with the render. 100 ms lets either renderer start on a quiet machine.
+const SETTLE: std::time::Duration = std::time::Duration::from_millis(100);
+
 /// [`time_renders`] with each of the `runs` renders paired with one of `server`'s, the order
 /// inside a pair alternating. When the server fails (to start or later), the error is
 /// returned beside refshade's own timings, which finish alone.
@@ -193,6 +200,7 @@ fn time_pairs(
     let mut server = server;
     let (mut ours, mut theirs) = (Vec::new(), Vec::new());
     let timed = |ours: &mut Vec<f64>| -> Result<()> {
+        std::thread::sleep(SETTLE);
         let start = Instant::now();
         render(scene, opts)?;
         ours.push(start.elapsed().as_secs_f64());
@@ -204,7 +212,10 @@ fn time_pairs(
             continue;
         };
         let first_theirs = i % 2 == 1;
-        let mut theirs_once = || s.render().map(|t| theirs.push(t));
+        let mut theirs_once = || {
+            std::thread::sleep(SETTLE);
+            s.render().map(|t| theirs.push(t))
+        };
         let outcome = if first_theirs {
             let r = theirs_once();
             timed(&mut ours)?;
