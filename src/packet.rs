@@ -35,7 +35,7 @@
 //!   that is taken.
 //! - **Groups** (`frustum.rs`): up to 16 consecutive coherent packets of one octant walk the
 //!   inner nodes together under one conservative interval test and meet the leaves with their
-//!   own slab tests: a 4 x 4 pixel block of 16-sample pixels fetches each inner node once.
+//!   own slab tests: a 4 x 4 pixel block of 64-sample pixels fetches each inner node once.
 
 mod frustum;
 mod lanes;
@@ -917,15 +917,16 @@ fn run<V: Lanes, const ANY_HIT: bool>(
     };
     // A depth-first walk that descends into one child and pushes the other holds at most one
     // entry per level.
-    // On this call's stack frame (one call per batch of 256 rays; heap buffers allocated
+    // On this call's stack frame (one call per batch of up to 1024 rays; heap buffers allocated
     // and freed per call were 3 % of a background-only render).
     // Built when a packet first goes alone: grouped batches (nearly every camera batch)
     // never touch it, and filling it cost 1.5 cycles per camera ray.
     let depth = bvh.stats().depth + 1;
     let mut stack = None;
     let mut group_stack = frustum::GroupStack::new();
-    let mut packets: SmallVec<[Packet<V>; frustum::GROUP]> = SmallVec::new();
-    let group = V::N * frustum::GROUP;
+    assert!(V::GROUP <= frustum::MAX_GROUP);
+    let mut packets: SmallVec<[Packet<V>; frustum::MAX_GROUP]> = SmallVec::new();
+    let group = V::N * V::GROUP;
     for (g, ((rg, ag), hg)) in rays
         .chunks(group)
         .zip(after.chunks(group))
@@ -933,7 +934,7 @@ fn run<V: Lanes, const ANY_HIT: bool>(
         .enumerate()
     {
         packets.clear();
-        let mut queries: SmallVec<[Query<'_>; frustum::GROUP]> = SmallVec::new();
+        let mut queries: SmallVec<[Query<'_>; frustum::MAX_GROUP]> = SmallVec::new();
         for (c, ((r, a), h)) in rg
             .chunks(V::N)
             .zip(ag.chunks(V::N))
@@ -944,7 +945,7 @@ fn run<V: Lanes, const ANY_HIT: bool>(
                 continue;
             };
             if !p.coherent() {
-                deferred.push((g * frustum::GROUP + c) as u32);
+                deferred.push((g * V::GROUP + c) as u32);
                 continue;
             }
             packets.push(p);

@@ -1,5 +1,6 @@
-//! The render loop: tiles in parallel (rayon), and within a tile one batch of coherent camera
-//! rays per sample index, handed to the integrator as a whole.
+//! The render loop: tiles in parallel (rayon workers), and within a tile batches of coherent
+//! camera rays (up to 64 samples of each pixel of a 4 x 4 block), each handed to the
+//! integrator as a whole.
 //!
 //! Every pixel's value depends only on the scene, the pixel and the seed: samples come from a
 //! stateless sampler, each tile sums its pixels' samples in sample order, and counters are
@@ -205,8 +206,19 @@ fn block_order(t: &Tile) -> Vec<(u32, u32)> {
 const SAMPLE_GROUP: u32 = 16;
 const _: () = assert!(SAMPLE_GROUP <= crate::raygen::MAX_GROUP);
 
-/// Rays per batch: the tracer's buffers stay in L1/L2.
+/// Rays of one sample group in a batch: 16 pixels (a 4 x 4 block) at 16 samples.
 const BATCH_RAYS: usize = 256;
+
+/// Sample groups of the same pixels in one batch: up to 64 samples of a 4 x 4 pixel block,
+/// 1024 rays, which the AVX-512 kernel walks down the tree as one group of 64 packets
+/// (packet/frustum.rs) where four batches of 256 rays walked it four times. Session 9, render
+/// alone of the headline at 64 spp, interleaved against batches of one group (old / new per
+/// round, median): 1.043 (two threads, 10 rounds), 1.010 (one thread, 8 rounds); a first
+/// version that grouped 64 packets in the 8-lane kernels too: 1.016 and 1.020 (two threads),
+/// 1.095, 1.005 and 1.036 (one thread), whole process 1.006. The tracer's buffers then live in
+/// L2 rather than L1. The 8-lane kernels keep groups of 16 packets (128 rays): callgrind on the
+/// AVX2 kernel -0.2 % instructions.
+const GROUPS_PER_BATCH: usize = 4;
 
 /// A worker's buffers, kept from tile to tile (rayon's `map_init`): a tile allocates and
 /// first-touches nothing once they have grown, and no result depends on what they held (every
@@ -237,7 +249,7 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
     // sample indices in ascending order, and within a batch a pixel's samples in order.
     sums.clear();
     sums.resize(n, PixelSum::default());
-    let cap = BATCH_RAYS.max(SAMPLE_GROUP as usize);
+    let cap = GROUPS_PER_BATCH * BATCH_RAYS.max(SAMPLE_GROUP as usize);
     // Every ray of a batch is generated before it is read, every result traced.
     rays.resize(cap, Ray::new(DVec3::ZERO, DVec3::ZERO));
     out.resize(cap, DVec4::ZERO);
@@ -245,20 +257,39 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
     // lanes, bit for bit the same (raygen.rs).
     let raygen = RayGen::new(&scene.camera, s.sampler, s.spp, s.seed, Kernel::best());
     let mut counters = Counters::default();
-    for s0 in (0..s.spp).step_by(SAMPLE_GROUP as usize) {
-        let g = SAMPLE_GROUP.min(s.spp - s0) as usize;
-        let chunk = (BATCH_RAYS / g).max(1);
-        let group = raygen.group(s0, g as u32);
+    // The sample groups of each pixel (SAMPLE_GROUP samples each, the last one shorter), in
+    // passes of up to GROUPS_PER_BATCH: a batch holds a pass's groups for the same pixels, one
+    // group after another, so a pixel's samples are still added in index order.
+    let groups: Vec<(u32, usize)> = (0..s.spp)
+        .step_by(SAMPLE_GROUP as usize)
+        .map(|s0| (s0, SAMPLE_GROUP.min(s.spp - s0) as usize))
+        .collect();
+    for pass in groups.chunks(GROUPS_PER_BATCH) {
+        // The first group is the widest: every group but the last has SAMPLE_GROUP samples.
+        let chunk = (BATCH_RAYS / pass[0].1).max(1);
+        let gens: Vec<_> = pass
+            .iter()
+            .map(|&(s0, g)| (raygen.group(s0, g as u32), g))
+            .collect();
         for (c, pixels) in order.chunks(chunk).enumerate() {
             xy.clear();
             xy.extend(pixels.iter().map(|&(dx, dy)| (t.x0 + dx, t.y0 + dy)));
-            let rays = &mut rays[..pixels.len() * g];
-            raygen.generate(&group, xy, rays);
-            let out = &mut out[..rays.len()];
+            let mut end = 0;
+            for (group, g) in &gens {
+                let start = end;
+                end += pixels.len() * g;
+                raygen.generate(group, xy, &mut rays[start..end]);
+            }
+            let (rays, out) = (&rays[..end], &mut out[..end]);
             tracer.trace_batch(scene, rays, out, &mut counters);
             let sums = &mut sums[c * chunk..c * chunk + pixels.len()];
-            for (sum, cs) in sums.iter_mut().zip(out.chunks(g)) {
-                sum.add_all(cs);
+            let mut end = 0;
+            for (_, g) in &gens {
+                let start = end;
+                end += pixels.len() * g;
+                for (sum, cs) in sums.iter_mut().zip(out[start..end].chunks(*g)) {
+                    sum.add_all(cs);
+                }
             }
         }
     }

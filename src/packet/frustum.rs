@@ -2,10 +2,11 @@
 //! (Reshetov, Soupikov & Hurley, "Multi-level ray tracing algorithm", SIGGRAPH 2005; Embree's
 //! coherent stream mode), the packets' own slab tests only at leaves.
 //!
-//! A batch carries 16 samples of each pixel together (render.rs), so one 16-lane packet spans
-//! one pixel and 16 packets span a 4 x 4 pixel block: inner nodes are then fetched and tested
-//! once per 256 rays instead of once per 16 (notes/coherent-traversal.md §2, "BVH8 frustum
-//! 8x8").
+//! A batch carries the samples of a 4 x 4 pixel block together, up to 64 per pixel in four
+//! groups of 16 (render.rs), so one 16-lane packet spans one pixel and the 64 packets of a
+//! 64-spp batch span the block four times over: inner nodes are then fetched and tested once
+//! per 1024 rays instead of once per 16 (notes/coherent-traversal.md §2, "BVH8 frustum 8x8").
+//! The 8-lane kernels group 16 packets (128 rays).
 //!
 //! **Exactness.** The interval test culls a node only when every lane's own slab test would
 //! cull it, so the set of triangles that can give a lane its answer is unchanged and the
@@ -31,9 +32,9 @@ use super::lanes::{Lanes, Mask, PairLanes};
 use super::{Packet, Query, plane};
 use crate::bvh::{Bvh, FAR_SCALE};
 
-/// Packets grouped under one interval test: 16 x 16 lanes, a 4 x 4 pixel block at 16 samples
-/// per pixel (render.rs's batches are 256 rays).
-pub(super) const GROUP: usize = 16;
+/// The most packets grouped under one interval test (`Lanes::GROUP`): the capacity of the
+/// group's packet list on the stack.
+pub(super) const MAX_GROUP: usize = 64;
 
 /// The packets of a group must point within this cosine of the group's mean direction (about
 /// 8 degrees); a wider group's intervals would admit most of the tree and each packet would
@@ -193,7 +194,7 @@ fn group_t_hi<V: Lanes>(ps: &[Packet<V>]) -> f32 {
 }
 
 /// The group walk's stack of (node, the group's entry distance): on the call's own stack
-/// frame up to 64 entries (a batch of 256 rays allocated it anew before).
+/// frame up to 64 entries (a batch allocated it anew before).
 pub(super) type GroupStack = smallvec::SmallVec<[(u32, f32); 64]>;
 
 /// Traces the packets `ps` (with their queries `qs`) through `bvh` under one interval test.

@@ -43,6 +43,9 @@ pub(crate) trait Mask: Copy {
 pub(crate) trait Lanes: Copy {
     /// Lane count.
     const N: usize;
+    /// Packets grouped under one interval test (`frustum.rs`): a group is `N * GROUP`
+    /// consecutive rays, at most [`super::frustum::MAX_GROUP`] packets.
+    const GROUP: usize;
     /// The mask type of comparisons.
     type M: Mask;
     fn splat(x: f32) -> Self;
@@ -256,6 +259,7 @@ impl Portable8 {
 
 impl Lanes for Portable8 {
     const N: usize = 8;
+    const GROUP: usize = 16;
     type M = PortableMask;
     #[inline(always)]
     fn same_sign(a: Self, b: Self, c: Self) -> PortableMask {
@@ -397,6 +401,7 @@ mod x86 {
 
     impl Lanes for Avx2x8 {
         const N: usize = 8;
+        const GROUP: usize = 16;
         type M = Avx2Mask;
         #[inline(always)]
         fn splat(x: f32) -> Self {
@@ -548,6 +553,8 @@ mod x86 {
     // arrays they are given.
     impl Lanes for Avx512x16 {
         const N: usize = 16;
+        // A 4 x 4 pixel block at 64 samples per pixel: render.rs's batches of 1024 rays.
+        const GROUP: usize = 64;
         type M = Avx512Mask;
         #[inline(always)]
         fn splat(x: f32) -> Self {
