@@ -955,23 +955,42 @@ fn run<V: Lanes, const ANY_HIT: bool>(
                 best: h,
             });
         }
-        let shared = if packets.len() >= 2 {
+        // The whole group under one interval test; if its packets cannot share one, each run
+        // of `frustum::SUBGROUP` packets under its own (a 64-packet group of shadow rays
+        // toward several lights is rarely coherent, its quarters often are); else packet by
+        // packet.
+        let n = packets.len();
+        let whole = if n >= 2 {
             frustum::Frustum::of(&packets)
         } else {
             None
         };
-        if let Some(f) = shared {
+        if let Some(f) = whole {
             frustum::traverse::<V, ANY_HIT>(bvh, &f, &mut packets, &mut queries, &mut group_stack);
         } else {
-            for (p, q) in packets.iter_mut().zip(queries.iter_mut()) {
-                let stack = stack.get_or_insert_with(|| Stack {
-                    node: smallvec::smallvec![0; depth],
-                    t_near: smallvec::smallvec![V::splat(MISSED); depth],
-                });
-                if p.octant.is_some() {
-                    traverse::<V, ANY_HIT, true>(bvh, p, q, stack);
+            let runs = packets
+                .chunks_mut(frustum::SUBGROUP)
+                .zip(queries.chunks_mut(frustum::SUBGROUP));
+            for (ps, qs) in runs {
+                let sub = if ps.len() >= 2 && ps.len() < n {
+                    frustum::Frustum::of(ps)
                 } else {
-                    traverse::<V, ANY_HIT, false>(bvh, p, q, stack);
+                    None
+                };
+                if let Some(f) = sub {
+                    frustum::traverse::<V, ANY_HIT>(bvh, &f, ps, qs, &mut group_stack);
+                    continue;
+                }
+                for (p, q) in ps.iter_mut().zip(qs.iter_mut()) {
+                    let stack = stack.get_or_insert_with(|| Stack {
+                        node: smallvec::smallvec![0; depth],
+                        t_near: smallvec::smallvec![V::splat(MISSED); depth],
+                    });
+                    if p.octant.is_some() {
+                        traverse::<V, ANY_HIT, true>(bvh, p, q, stack);
+                    } else {
+                        traverse::<V, ANY_HIT, false>(bvh, p, q, stack);
+                    }
                 }
             }
         }

@@ -36,6 +36,12 @@ use crate::bvh::{Bvh, FAR_SCALE};
 /// group's packet list on the stack.
 pub(super) const MAX_GROUP: usize = 64;
 
+/// Packets of a smaller group tried when a whole group's packets cannot share one interval
+/// test (`packet::run`): the group of the 8-lane kernels, and of the AVX-512 kernel before
+/// session 9. Without it the translucent benchmark scene, whose batches of shadow rays toward
+/// nine lights seldom make a coherent 64-packet group, rendered 1.2x slower.
+pub(super) const SUBGROUP: usize = 16;
+
 /// The packets of a group must point within this cosine of the group's mean direction (about
 /// 8 degrees); a wider group's intervals would admit most of the tree and each packet would
 /// pay a slab test at every leaf.
