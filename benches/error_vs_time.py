@@ -12,7 +12,6 @@ Mitsuba render, alternating) by `refshade bench --scene ... --no-process --vs-mi
 Mitsuba's images are read with its own Bitmap (EXR).
 """
 
-import json
 import os
 import re
 import subprocess

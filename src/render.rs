@@ -10,13 +10,14 @@ use crate::error::{Error, Result};
 use crate::film::{Channel, Image, LayerData, PixelSum};
 use crate::integrator::{Counters, Tracer};
 use crate::ray::{HitKey, Ray};
-use crate::raygen::{Kernel, RayGen};
+use crate::raygen::{Group, Kernel, RayGen};
 use crate::scene::{Layer, Scene};
 use crate::shading::BackFaces;
 use crate::surface::surface;
 use glam::{DVec3, DVec4};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
+use smallvec::SmallVec;
 use std::io::IsTerminal;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -220,7 +221,7 @@ const BATCH_RAYS: usize = 256;
 /// AVX2 kernel -0.2 % instructions.
 const GROUPS_PER_BATCH: usize = 4;
 
-/// A worker's buffers, kept from tile to tile (rayon's `map_init`): a tile allocates and
+/// A worker's buffers, kept from tile to tile by its loop in [`render`]: a tile allocates and
 /// first-touches nothing once they have grown, and no result depends on what they held (every
 /// buffer is overwritten before it is read, and the sums are reset per tile).
 #[derive(Default)]
@@ -260,17 +261,19 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
     // The sample groups of each pixel (SAMPLE_GROUP samples each, the last one shorter), in
     // passes of up to GROUPS_PER_BATCH: a batch holds a pass's groups for the same pixels, one
     // group after another, so a pixel's samples are still added in index order.
-    let groups: Vec<(u32, usize)> = (0..s.spp)
-        .step_by(SAMPLE_GROUP as usize)
-        .map(|s0| (s0, SAMPLE_GROUP.min(s.spp - s0) as usize))
-        .collect();
-    for pass in groups.chunks(GROUPS_PER_BATCH) {
+    let pass_samples = SAMPLE_GROUP * GROUPS_PER_BATCH as u32;
+    for pass in (0..s.spp).step_by(pass_samples as usize) {
+        // On the stack: a pass's groups are built once per tile and pass.
+        let gens: SmallVec<[(Group, usize); GROUPS_PER_BATCH]> =
+            (pass..s.spp.min(pass + pass_samples))
+                .step_by(SAMPLE_GROUP as usize)
+                .map(|s0| {
+                    let g = SAMPLE_GROUP.min(s.spp - s0);
+                    (raygen.group(s0, g), g as usize)
+                })
+                .collect();
         // The first group is the widest: every group but the last has SAMPLE_GROUP samples.
-        let chunk = (BATCH_RAYS / pass[0].1).max(1);
-        let gens: Vec<_> = pass
-            .iter()
-            .map(|&(s0, g)| (raygen.group(s0, g as u32), g))
-            .collect();
+        let chunk = (BATCH_RAYS / gens[0].1).max(1);
         for (c, pixels) in order.chunks(chunk).enumerate() {
             xy.clear();
             xy.extend(pixels.iter().map(|&(dx, dy)| (t.x0 + dx, t.y0 + dy)));
