@@ -45,6 +45,11 @@ impl Image {
     }
 }
 
+/// Pixels whose sums [`PixelSum::add_rows`] advances side by side: four chains of additions
+/// in flight hide the adder's 4-cycle latency (two registers per `DVec4` in SSE2, so eight
+/// chains).
+const LOCKSTEP: usize = 4;
+
 /// The running sum of one pixel's samples.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PixelSum {
@@ -63,20 +68,46 @@ impl PixelSum {
         }
     }
 
-    /// [`PixelSum::add`] of each of `cs`, in order: the same sums bit for bit, with one
-    /// finiteness test for all of them and the running sum in registers (per-sample `add`
-    /// stored and reloaded the sum, and glam's `is_finite` compiled to four integer tests and
-    /// branches). `c - c` is +0.0 in each finite component and NaN in the others (inf - inf,
-    /// NaN - NaN), so the sum of all `c - c` is +0.0 exactly when every sample is finite;
-    /// otherwise the samples are added one by one.
-    #[allow(clippy::eq_op)] // `c - c` is the test, on purpose.
+    /// [`PixelSum::add`] of each of `cs`, in order: the same sums bit for bit, with the running
+    /// sum in registers and no test per sample (per-sample `add` stored and reloaded the sum,
+    /// and glam's `is_finite` compiled to four integer tests and branches). A sum that ends
+    /// finite had only finite terms (an infinity or a NaN among them would leave the sum
+    /// infinite or NaN), so every sample counts; a sum that does not is done again sample by
+    /// sample from the old value.
     pub fn add_all(&mut self, cs: &[DVec4]) {
-        let test = cs.iter().fold(DVec4::ZERO, |acc, &c| acc + (c - c));
-        if test == DVec4::ZERO {
-            let mut sum = self.sum;
-            for &c in cs {
-                sum += c;
+        let sum = cs.iter().fold(self.sum, |sum, &c| sum + c);
+        self.commit_or_add(sum, cs);
+    }
+
+    /// [`PixelSum::add_all`] of `cs.chunks(g)` to `sums` (pixel `p` takes `cs[p * g..][..g]`),
+    /// the same sums bit for bit. The sum of one pixel is a chain of `g` dependent additions
+    /// (4 cycles each); here [`LOCKSTEP`] pixels add their `j`-th samples side by side, so the
+    /// chains overlap while each pixel's samples are still added in order.
+    pub fn add_rows(sums: &mut [PixelSum], cs: &[DVec4], g: usize) {
+        assert_eq!(cs.len(), sums.len() * g);
+        let mut sums_left = sums.chunks_exact_mut(LOCKSTEP);
+        let mut cs_left = cs.chunks_exact(LOCKSTEP * g);
+        for (sums, cs) in (&mut sums_left).zip(&mut cs_left) {
+            let mut acc: [DVec4; LOCKSTEP] = std::array::from_fn(|p| sums[p].sum);
+            for j in 0..g {
+                for (p, acc) in acc.iter_mut().enumerate() {
+                    *acc += cs[p * g + j];
+                }
             }
+            for (p, sum) in sums.iter_mut().enumerate() {
+                sum.commit_or_add(acc[p], &cs[p * g..(p + 1) * g]);
+            }
+        }
+        let rest = sums_left.into_remainder().iter_mut();
+        for (sum, cs) in rest.zip(cs_left.remainder().chunks(g.max(1))) {
+            sum.add_all(cs);
+        }
+    }
+
+    /// `sum`, the running sum plus every one of `cs` in order, if it is finite (see
+    /// [`PixelSum::add_all`]); else [`PixelSum::add`] of each.
+    fn commit_or_add(&mut self, sum: DVec4, cs: &[DVec4]) {
+        if sum.is_finite() {
             self.sum = sum;
             self.count += cs.len() as u32;
         } else {
@@ -135,6 +166,40 @@ mod tests {
                 }
                 all.add_all(&cs);
                 assert_eq!(bits(&one), bits(&all), "{cs:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn add_rows_equals_add_all_per_pixel_bitwise() {
+        let mut rng = crate::sampler::uniform_stream(5);
+        let mut value = || {
+            let r = rng();
+            // One sample in 64 not finite, so some pixels of a row take add_all's slow path.
+            match (r * 128.0) as u32 {
+                0 => f64::NAN,
+                1 => f64::NEG_INFINITY,
+                _ => (r - 0.5) * 1e3,
+            }
+        };
+        for pixels in 0..=9 {
+            for g in 1..=16 {
+                let start: Vec<PixelSum> = (0..pixels)
+                    .map(|_| {
+                        let mut p = PixelSum::default();
+                        p.add(DVec4::new(value(), value(), value(), value()));
+                        p
+                    })
+                    .collect();
+                let cs: Vec<DVec4> = (0..pixels * g)
+                    .map(|_| DVec4::new(value(), value(), value(), value()))
+                    .collect();
+                let mut rows = start.clone();
+                PixelSum::add_rows(&mut rows, &cs, g);
+                for (p, (row, mut one)) in rows.iter().zip(start).enumerate() {
+                    one.add_all(&cs[p * g..(p + 1) * g]);
+                    assert_eq!(bits(row), bits(&one), "pixel {p} of {pixels}, g = {g}");
+                }
             }
         }
     }
