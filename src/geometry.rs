@@ -13,7 +13,7 @@ use glam::Vec3;
 
 use crate::analytic::AnalyticShape;
 use crate::bvh::{BuildQuality, Bvh, Traversal};
-use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
+use crate::ray::{Hit, HitKey, NO_PRIM, Ray, RayLanes};
 
 /// Everything a ray can hit, with one primitive id space.
 #[derive(Clone, Debug, Default)]
@@ -117,7 +117,19 @@ impl Geometry {
 
     /// [`Geometry::intersect`] for each ray (same results).
     pub fn intersect_batch(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
-        self.bvh.intersect_batch(rays, after, hits);
+        self.intersect_batch_lanes(rays, after, None, hits);
+    }
+
+    /// [`Geometry::intersect_batch`] of camera rays that come with their f32 lanes (`lanes`,
+    /// when given, must describe `rays`: see [`RayLanes`]); the same hits.
+    pub fn intersect_batch_lanes(
+        &self,
+        rays: &[Ray],
+        after: &[HitKey],
+        lanes: Option<&RayLanes>,
+        hits: &mut [Hit],
+    ) {
+        self.bvh.intersect_batch_lanes(rays, after, lanes, hits);
         if self.analytic.is_empty() {
             return;
         }

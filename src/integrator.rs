@@ -16,7 +16,7 @@
 //! transmittance toward it: opaque occluders block, translucent ones let 1 - alpha through.
 
 use crate::lighting;
-use crate::ray::{Hit, HitKey, Ray};
+use crate::ray::{Hit, HitKey, Ray, RayLanes};
 use crate::scene::{Scene, Settings};
 use crate::shade_lanes::{self, LANES, ShadingKernel, SurfaceLanes};
 use crate::shading::{self, BackFaces, ClampMode};
@@ -122,15 +122,17 @@ pub struct Tracer {
 
 /// Traces `rays` and writes each one's premultiplied RGBA to `out` (a one-off [`Tracer`]).
 pub fn trace_batch(scene: &Scene, rays: &[Ray], out: &mut [DVec4], counters: &mut Counters) {
-    Tracer::default().trace_batch(scene, rays, out, counters);
+    Tracer::default().trace_batch(scene, rays, None, out, counters);
 }
 
 impl Tracer {
-    /// Traces `rays` and writes each one's premultiplied RGBA to `out`.
+    /// Traces `rays` and writes each one's premultiplied RGBA to `out`. `ray_lanes`: camera rays'
+    /// f32 lanes for the packet kernels (they must describe `rays`, see [`RayLanes`]).
     pub fn trace_batch(
         &mut self,
         scene: &Scene,
         rays: &[Ray],
+        ray_lanes: Option<&RayLanes>,
         out: &mut [DVec4],
         counters: &mut Counters,
     ) {
@@ -140,13 +142,25 @@ impl Tracer {
         // surface: alpha 1 leaves transmittance 0) at once; only a ray that goes on (through
         // a translucent or a culled surface) gets a path, resolved after its last layer.
         // Most rays of most scenes keep no per-ray state (a fifth of a background ray's cost).
-        out.fill(Path::START.resolve(settings));
+        let miss = Path::START.resolve(settings);
         if self.paths.len() < n {
             // Stale entries are never read: a ray's path is written when it goes on.
             self.paths.resize(n, Path::START);
         }
         // Tests trace every ray through its path instead, the oracle of the above.
         let layered = forced_layers();
+        let lanes = scene.shading_kernel != ShadingKernel::Scalar;
+        // A scene whose every object the lanes shade: the first layer's hits go to them as
+        // they are (the general loop below would look up each hit's object to find that).
+        let all_lanes = lanes && !scene.features.scalar_shading;
+        // Then that loop also writes the misses' results, and nothing else needs a first value:
+        // a hit's result is written by its lanes or, if it goes on, from its path. Filling all
+        // of `out` first stored 32 bytes per ray into a batch too large for L1 (2.3 % of the
+        // headline's profile).
+        let fast_first = !layered && all_lanes;
+        if !fast_first {
+            out.fill(miss);
+        }
         if layered {
             self.paths[..n].fill(Path::START);
         }
@@ -190,9 +204,12 @@ impl Tracer {
             if self.hits.len() < m {
                 self.hits.resize(m, Hit::MISS);
             }
+            // The first layer's keys are all HitKey::START.
+            let layer_lanes = ray_lanes.filter(|_| first);
+            let hits = &mut self.hits[..m];
             scene
                 .geometry
-                .intersect_batch(layer_rays, layer_keys, &mut self.hits[..m]);
+                .intersect_batch_lanes(layer_rays, layer_keys, layer_lanes, hits);
             if first {
                 counters.camera_rays += m as u64;
             } else {
@@ -203,14 +220,12 @@ impl Tracer {
             self.pending.clear();
             self.lane_hits.clear();
             self.pending_lanes.clear();
-            let lanes = scene.shading_kernel != ShadingKernel::Scalar;
-            // The first layer of a scene whose every object the lanes shade: each hit goes to
-            // them as it is (the loop below would look up each hit's object to find that).
-            let all_lanes = lanes && !scene.features.scalar_shading;
-            if first && !layered && all_lanes {
+            if first && fast_first {
                 for (j, hit) in self.hits[..m].iter().enumerate() {
                     if hit.is_hit() {
                         self.lane_hits.push((j as u32, j as u32));
+                    } else {
+                        out[j] = miss;
                     }
                 }
             } else {

@@ -50,7 +50,7 @@ use lanes::{Lanes, MAX_LANES, Mask, Portable8};
 
 use crate::bvh::{Bvh, FAR_SCALE, UPPER_SCALE, lower_bound, upper_bound};
 use crate::isa::Isa;
-use crate::ray::{Hit, HitKey, NO_PRIM, Ray};
+use crate::ray::{Hit, HitKey, NO_PRIM, PacketLanes, Ray, RayLanes};
 use crate::triangle::{self, TriRay};
 
 /// Which compiled packet kernel runs.
@@ -89,17 +89,22 @@ impl Kernel {
     }
 }
 
-/// Closest hits of `rays` (see [`Bvh::intersect`]) with `kernel`, which must be available.
+/// Closest hits of `rays` (see [`Bvh::intersect`]) with `kernel`, which must be available;
+/// `lanes`: the rays' f32 lanes, for camera queries (see [`RayLanes`]).
 pub(crate) fn intersect(
     kernel: Kernel,
     bvh: &Bvh,
     rays: &[Ray],
     after: &[HitKey],
+    lanes: Option<&RayLanes>,
     hits: &mut [Hit],
 ) {
     debug_assert!(kernel.available());
+    debug_assert!(
+        lanes.is_none_or(|l| l.describe(rays) && after.iter().all(|&k| k == HitKey::START))
+    );
     let mut deferred = Vec::new();
-    let n = dispatch::<false>(kernel, bvh, rays, after, hits, &mut deferred);
+    let n = dispatch::<false>(kernel, bvh, rays, after, lanes, hits, &mut deferred);
     for &c in &deferred {
         let r = c as usize * n..(c as usize * n + n).min(rays.len());
         bvh.intersect_scalar(&rays[r.clone()], &after[r.clone()], &mut hits[r]);
@@ -117,29 +122,30 @@ fn dispatch<const ANY_HIT: bool>(
     bvh: &Bvh,
     rays: &[Ray],
     after: &[HitKey],
+    lanes: Option<&RayLanes>,
     hits: &mut [Hit],
     deferred: &mut Vec<u32>,
 ) -> usize {
     match kernel {
         Kernel::Portable8 => {
-            run::<Portable8, ANY_HIT>(bvh, rays, after, hits, deferred);
+            run::<Portable8, ANY_HIT>(bvh, rays, after, lanes, hits, deferred);
             8
         }
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx2x8 => {
             // SAFETY: the caller checked `kernel.available()`: the CPU has these features.
-            unsafe { x86::run_avx2::<ANY_HIT>(bvh, rays, after, hits, deferred) };
+            unsafe { x86::run_avx2::<ANY_HIT>(bvh, rays, after, lanes, hits, deferred) };
             8
         }
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx512x16 => {
             // SAFETY: as above.
-            unsafe { x86::run_avx512::<ANY_HIT>(bvh, rays, after, hits, deferred) };
+            unsafe { x86::run_avx512::<ANY_HIT>(bvh, rays, after, lanes, hits, deferred) };
             16
         }
         #[cfg(not(target_arch = "x86_64"))]
         _ => {
-            run::<Portable8, ANY_HIT>(bvh, rays, after, hits, deferred);
+            run::<Portable8, ANY_HIT>(bvh, rays, after, lanes, hits, deferred);
             8
         }
     }
@@ -166,7 +172,7 @@ pub(crate) fn occluded(
     {
         let h = &mut hits[..r.len()];
         deferred.clear();
-        let n = dispatch::<true>(kernel, bvh, r, a, h, &mut deferred);
+        let n = dispatch::<true>(kernel, bvh, r, a, None, h, &mut deferred);
         for (o, h) in o.iter_mut().zip(h.iter()) {
             *o = h.is_hit();
         }
@@ -186,10 +192,11 @@ mod x86 {
         bvh: &Bvh,
         rays: &[Ray],
         after: &[HitKey],
+        lanes: Option<&RayLanes>,
         hits: &mut [Hit],
         deferred: &mut Vec<u32>,
     ) {
-        run::<Avx2x8, ANY_HIT>(bvh, rays, after, hits, deferred)
+        run::<Avx2x8, ANY_HIT>(bvh, rays, after, lanes, hits, deferred)
     }
 
     #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
@@ -197,10 +204,11 @@ mod x86 {
         bvh: &Bvh,
         rays: &[Ray],
         after: &[HitKey],
+        lanes: Option<&RayLanes>,
         hits: &mut [Hit],
         deferred: &mut Vec<u32>,
     ) {
-        run::<Avx512x16, ANY_HIT>(bvh, rays, after, hits, deferred)
+        run::<Avx512x16, ANY_HIT>(bvh, rays, after, lanes, hits, deferred)
     }
 }
 
@@ -385,12 +393,30 @@ impl<V: Lanes> Packet<V> {
     /// test of the single-ray traversal too: every answer is then a miss, and `best` holds
     /// [`Hit::MISS`]. Background rays (most of the headline's) stop here, before the
     /// permutation, the shear and the coherence test are set up.
-    fn new(rays: &[Ray], after: &[HitKey], best: &mut [Hit], root: &Aabb) -> Option<Packet<V>> {
+    ///
+    /// `camera`: the lanes of `rays` from their [`RayLanes`] (camera queries, `V::N` rays).
+    fn new(
+        rays: &[Ray],
+        after: &[HitKey],
+        camera: Option<PacketLanes>,
+        best: &mut [Hit],
+        root: &Aabb,
+    ) -> Option<Packet<V>> {
         debug_assert!(rays.len() <= V::N && rays.len() == after.len());
         debug_assert!(rays.len() == best.len());
-        // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
-        let [ox, oy, oz, dx, dy, dz] = V::load_rays(rays);
-        let (t_lo, t_hi, unbounded) = Self::bounds(rays, after);
+        let ([ox, oy, oz, dx, dy, dz], (t_lo, t_hi, unbounded)) = match camera {
+            // t_max = +inf and the key HitKey::START for every lane.
+            Some(l) => (
+                camera_lanes(&l),
+                (
+                    V::splat(lower_bound(HitKey::START)),
+                    V::splat(upper_bound(f64::INFINITY)),
+                    true,
+                ),
+            ),
+            // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
+            None => (V::load_rays(rays), Self::bounds(rays, after)),
+        };
         let (zero, inf) = (V::splat(0.0), V::splat(f32::INFINITY));
 
         // TriRay::from_ray: a lane hits nothing unless its origin and direction are finite
@@ -898,6 +924,19 @@ thread_local! {
     static GROUPED: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
+/// The lanes `[ox, oy, oz, dx, dy, dz]` of a packet of camera rays.
+#[inline(always)]
+fn camera_lanes<V: Lanes>(l: &PacketLanes) -> [V; 6] {
+    let mut f = [V::splat(0.0); 6];
+    for (k, f) in f.iter_mut().enumerate() {
+        *f = match k.checked_sub(l.first) {
+            Some(j) if j < 3 => V::load(l.varying[j]),
+            _ => V::splat(l.shared[k]),
+        };
+    }
+    f
+}
+
 /// The driver: packets of `V::N` consecutive rays; incoherent ones are left to the caller
 /// (their chunk indices in `deferred`).
 #[inline(always)]
@@ -905,6 +944,7 @@ fn run<V: Lanes, const ANY_HIT: bool>(
     bvh: &Bvh,
     rays: &[Ray],
     after: &[HitKey],
+    lanes: Option<&RayLanes>,
     hits: &mut [Hit],
     deferred: &mut Vec<u32>,
 ) {
@@ -941,7 +981,11 @@ fn run<V: Lanes, const ANY_HIT: bool>(
             .zip(hg.chunks_mut(V::N))
             .enumerate()
         {
-            let Some(p) = Packet::<V>::new(r, a, h, root) else {
+            // A whole packet of camera rays loads its lanes as they are.
+            let camera = lanes
+                .filter(|_| r.len() == V::N)
+                .map(|l| l.at(g * group + c * V::N));
+            let Some(p) = Packet::<V>::new(r, a, camera, h, root) else {
                 continue;
             };
             if !p.coherent() {
@@ -1191,6 +1235,34 @@ mod tests {
         compared
     }
 
+    thread_local! {
+        /// Batches `check_paths` also traced from their f32 lanes.
+        static LANE_BATCHES: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+    }
+
+    /// The f32 lanes of `rays` if they are camera rays as raygen.rs makes them (one origin,
+    /// no `t_max`).
+    fn camera_lanes_of(rays: &[Ray]) -> Option<RayLanes> {
+        let o = rays.first()?.origin;
+        if !rays
+            .iter()
+            .all(|r| r.origin == o && r.t_max == f64::INFINITY)
+        {
+            return None;
+        }
+        let mut lanes = RayLanes::default();
+        lanes.resize(rays.len());
+        let o = o.as_vec3();
+        let shared = [o.x, o.y, o.z, 0.0, 0.0, 0.0];
+        let [x, y, z] = lanes.fields_mut(3, shared, 0..rays.len());
+        for (i, r) in rays.iter().enumerate() {
+            let d = r.dir.as_vec3();
+            (x[i], y[i], z[i]) = (d.x, d.y, d.z);
+        }
+        assert!(lanes.describe(rays));
+        Some(lanes)
+    }
+
     /// Steps every ray through all its hits with the scalar traversal and checks that each
     /// other traversal gives the same hit bits for the same keys, and the same occlusion.
     fn check_paths(tris: &[[Vec3; 3]], rays: &[Ray]) -> usize {
@@ -1203,12 +1275,23 @@ mod tests {
             bvh.set_traversal(Traversal::Scalar);
             bvh.intersect_batch(rays, &keys, &mut reference);
             bvh.occluded_batch(rays, &keys, &mut blocked_ref);
+            // The first layer of rays from one origin, all unbounded, is a camera query: the
+            // kernels also take it from the rays' f32 lanes.
+            let lanes = (_layer == 0).then(|| camera_lanes_of(rays)).flatten();
             for t in traversals().into_iter().skip(1) {
                 bvh.set_traversal(t);
                 let mut hits = vec![Hit::MISS; rays.len()];
                 bvh.intersect_batch(rays, &keys, &mut hits);
                 for (i, (a, b)) in hits.iter().zip(&reference).enumerate() {
                     assert_eq!(bits_of(a), bits_of(b), "{t:?} ray {i} {:?}", rays[i]);
+                }
+                if let Some(lanes) = &lanes {
+                    hits.fill(Hit::MISS);
+                    bvh.intersect_batch_lanes(rays, &keys, Some(lanes), &mut hits);
+                    for (i, (a, b)) in hits.iter().zip(&reference).enumerate() {
+                        assert_eq!(bits_of(a), bits_of(b), "{t:?} lanes, ray {i} {:?}", rays[i]);
+                    }
+                    LANE_BATCHES.with(|c| c.set(c.get() + 1));
                 }
                 let mut blocked = vec![false; rays.len()];
                 bvh.occluded_batch(rays, &keys, &mut blocked);
@@ -1283,7 +1366,8 @@ mod tests {
             let mut best = [Hit::MISS; 8];
             // A root box holding everything, so that only the bounds can drop a lane.
             let everywhere = Aabb::new(Vec3A::NEG_INFINITY, Vec3A::INFINITY);
-            let Some(p) = Packet::<Portable8>::new(&rays[..8], &keys[..8], &mut best, &everywhere)
+            let Some(p) =
+                Packet::<Portable8>::new(&rays[..8], &keys[..8], None, &mut best, &everywhere)
             else {
                 continue;
             };
@@ -1427,7 +1511,19 @@ mod tests {
             }
         }
         GROUPED.with(|g| g.set(0));
-        let compared = check_paths(&tris, &rays);
+        LANE_BATCHES.with(|c| c.set(0));
+        // The batches of each origin alone: those of the first two are camera queries.
+        let per_origin = rays.len() / 3;
+        let mut compared = 0;
+        for batch in rays.chunks(per_origin) {
+            compared += check_paths(&tris, batch);
+        }
+        let lane_batches = LANE_BATCHES.with(|c| c.get());
+        assert_eq!(
+            lane_batches,
+            2 * (traversals().len() - 1),
+            "batches traced from lanes"
+        );
         let grouped = GROUPED.with(|g| g.get());
         assert!(compared > 100_000, "{compared}");
         // Most packets are grouped (the kernels of this CPU, layer by layer).

@@ -28,9 +28,14 @@
 //! written with intrinsics (`x86::store_avx512`: seven whole-line stores per eight rays, two
 //! permutes each), where LLVM's own transpose needed more shuffles and reloaded its index
 //! vectors in every iteration.
+//!
+//! **Lanes for the packets.** The same loops also write the three varying fields in f32
+//! ([`RayLanes`]), the values the packet kernels would otherwise convert from the `Ray`
+//! structs; the structs stay for everything that reads a ray in f64 (the surface records,
+//! the single-ray fallback).
 
 use crate::camera::{Camera, Projection};
-use crate::ray::Ray;
+use crate::ray::{Ray, RayLanes};
 use crate::sampler::{SamplerKind, grid_side, uniform2};
 use glam::DVec3;
 use std::mem::MaybeUninit;
@@ -152,19 +157,31 @@ impl RayGen {
     /// The rays of `group`'s samples of each pixel of `pixels` (absolute raster coordinates),
     /// pixel after pixel and each pixel's in sample order, into `out` (of length
     /// `pixels.len() * g`): ray `p * g + j` is `camera.ray(x + ox, y + oy)` with
-    /// `(ox, oy) = sampler.offset(x, y, s0 + j, spp, seed)` and `(x, y) = pixels[p]`.
-    pub fn generate(&self, group: &Group, pixels: &[(u32, u32)], out: &mut [Ray]) {
+    /// `(ox, oy) = sampler.offset(x, y, s0 + j, spp, seed)` and `(x, y) = pixels[p]`; and
+    /// the same rays as f32 lanes into `lanes` (rays `at..at + out.len()`, see [`RayLanes`]).
+    pub fn generate(
+        &self,
+        group: &Group,
+        pixels: &[(u32, u32)],
+        out: &mut [Ray],
+        lanes: &mut RayLanes,
+        at: usize,
+    ) {
         assert_eq!(out.len(), pixels.len() * group.g);
+        // The shared fields in f32, as the packet kernels round a Ray's (t_max not a lane).
+        let (first, fixed) = self.fixed();
+        let shared = std::array::from_fn(|k| fixed[k] as f32);
+        let lanes = lanes.fields_mut(first, shared, at..at + out.len());
         match self.kernel {
-            Kernel::Portable => self.generate_inline::<false>(group, pixels, out),
+            Kernel::Portable => self.generate_inline::<false>(group, pixels, out, lanes),
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `new` checked `kernel.available()`: the CPU has these features.
-            Kernel::Avx2 => unsafe { x86::generate_avx2(self, group, pixels, out) },
+            Kernel::Avx2 => unsafe { x86::generate_avx2(self, group, pixels, out, lanes) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
-            Kernel::Avx512 => unsafe { x86::generate_avx512(self, group, pixels, out) },
+            Kernel::Avx512 => unsafe { x86::generate_avx512(self, group, pixels, out, lanes) },
             #[cfg(not(target_arch = "x86_64"))]
-            _ => self.generate_inline(group, pixels, out),
+            _ => self.generate_inline::<false>(group, pixels, out, lanes),
         }
     }
 
@@ -176,24 +193,40 @@ impl RayGen {
         group: &Group,
         pixels: &[(u32, u32)],
         out: &mut [Ray],
+        lanes: Fields,
     ) {
         let ortho = self.projection == Projection::Orthographic;
         // One loop per sampler family and projection, so no lane loop carries a branch.
         match (self.sampler, ortho) {
             (SamplerKind::Center | SamplerKind::Grid, false) => {
-                self.runs::<false, false, false, ZMM>(group, pixels, out)
+                self.runs::<false, false, false, ZMM>(group, pixels, out, lanes)
             }
             (SamplerKind::Center | SamplerKind::Grid, true) => {
-                self.runs::<false, false, true, ZMM>(group, pixels, out)
+                self.runs::<false, false, true, ZMM>(group, pixels, out, lanes)
             }
             (SamplerKind::Random, false) => {
-                self.runs::<true, false, false, ZMM>(group, pixels, out)
+                self.runs::<true, false, false, ZMM>(group, pixels, out, lanes)
             }
-            (SamplerKind::Random, true) => self.runs::<true, false, true, ZMM>(group, pixels, out),
+            (SamplerKind::Random, true) => {
+                self.runs::<true, false, true, ZMM>(group, pixels, out, lanes)
+            }
             (SamplerKind::Jittered, false) => {
-                self.runs::<true, true, false, ZMM>(group, pixels, out)
+                self.runs::<true, true, false, ZMM>(group, pixels, out, lanes)
             }
-            (SamplerKind::Jittered, true) => self.runs::<true, true, true, ZMM>(group, pixels, out),
+            (SamplerKind::Jittered, true) => {
+                self.runs::<true, true, true, ZMM>(group, pixels, out, lanes)
+            }
+        }
+    }
+
+    /// The `Ray` fields every lane shares, in `Ray`'s field order (origin, dir, t_max): all
+    /// but `first..first + 3`. They are the eye (perspective) or -w (orthographic), and
+    /// Ray::new's t_max.
+    fn fixed(&self) -> (usize, [f64; 7]) {
+        let (e, w) = (self.eye, self.w);
+        match self.projection {
+            Projection::Orthographic => (0, [0.0, 0.0, 0.0, -w[0], -w[1], -w[2], f64::INFINITY]),
+            Projection::Perspective => (3, [e[0], e[1], e[2], 0.0, 0.0, 0.0, f64::INFINITY]),
         }
     }
 
@@ -208,18 +241,23 @@ impl RayGen {
         group: &Group,
         pixels: &[(u32, u32)],
         out: &mut [Ray],
+        lanes: Fields,
     ) {
         let g = group.g;
         let (mut px, mut py) = ([0; RUN], [0; RUN]);
+        let (mut lanes, mut at) = (lanes, 0);
         for (pixels, rays) in pixels.chunks(RUN / g).zip(out.chunks_mut(RUN / g * g)) {
+            let end = at + rays.len();
+            let run_lanes = lanes.each_mut().map(|l| &mut l[at..end]);
+            at = end;
             for ((&(x, y), px), py) in pixels.iter().zip(px.chunks_mut(g)).zip(py.chunks_mut(g)) {
                 px.fill(x);
                 py.fill(y);
             }
             if self.recip.is_some() {
-                self.run::<HASH, STRATA, ORTHO, true, ZMM>(group, &px, &py, rays);
+                self.run::<HASH, STRATA, ORTHO, true, ZMM>(group, &px, &py, rays, run_lanes);
             } else {
-                self.run::<HASH, STRATA, ORTHO, false, ZMM>(group, &px, &py, rays);
+                self.run::<HASH, STRATA, ORTHO, false, ZMM>(group, &px, &py, rays, run_lanes);
             }
         }
     }
@@ -244,6 +282,7 @@ impl RayGen {
         px: &[u32; RUN],
         py: &[u32; RUN],
         rays: &mut [Ray],
+        ray_lanes: Fields,
     ) {
         let n = rays.len();
         // SamplerKind::offset.
@@ -307,14 +346,8 @@ impl RayGen {
         }
         // SAFETY: the loop wrote lanes 0..n of all three.
         let c = unsafe { [written(&c0[..n]), written(&c1[..n]), written(&c2[..n])] };
-        // The fields every lane shares: the eye or -w, and Ray::new's t_max.
-        let (e, w) = (self.eye, self.w);
-        let fixed = if ORTHO {
-            [0.0, 0.0, 0.0, -w[0], -w[1], -w[2], f64::INFINITY]
-        } else {
-            [e[0], e[1], e[2], 0.0, 0.0, 0.0, f64::INFINITY]
-        };
-        let first = if ORTHO { 0 } else { 3 };
+        let (first, fixed) = self.fixed();
+        store_lanes(c, ray_lanes);
         #[cfg(target_arch = "x86_64")]
         if ZMM {
             // SAFETY: ZMM is set only by `x86::generate_avx512`, which has the features.
@@ -333,6 +366,20 @@ impl RayGen {
 unsafe fn written(lanes: &[MaybeUninit<f64>]) -> &[f64] {
     // SAFETY: MaybeUninit<f64> has the layout of f64; the caller says all are initialised.
     unsafe { &*(lanes as *const [MaybeUninit<f64>] as *const [f64]) }
+}
+
+/// The varying f32 fields of one run's rays (see [`RayLanes`]).
+type Fields<'a> = [&'a mut [f32]; 3];
+
+/// The lanes of the rays' varying fields (those [`store_rays`] takes from `c`): `c` rounded to
+/// f32.
+#[inline(always)]
+fn store_lanes(c: [&[f64]; 3], mut lanes: Fields) {
+    for (field, c) in lanes.iter_mut().zip(c) {
+        for (l, &x) in field.iter_mut().zip(c) {
+            *l = x as f32;
+        }
+    }
 }
 
 /// Ray `i` of `rays` from `from..`: fields `first..first + 3` (origin 0, direction 3) are
@@ -361,8 +408,9 @@ mod x86 {
         group: &Group,
         pixels: &[(u32, u32)],
         out: &mut [Ray],
+        lanes: Fields,
     ) {
-        raygen.generate_inline::<false>(group, pixels, out)
+        raygen.generate_inline::<false>(group, pixels, out, lanes)
     }
 
     #[target_feature(enable = "avx512f,avx512vl,avx512dq")]
@@ -371,8 +419,9 @@ mod x86 {
         group: &Group,
         pixels: &[(u32, u32)],
         out: &mut [Ray],
+        lanes: Fields,
     ) {
-        raygen.generate_inline::<true>(group, pixels, out)
+        raygen.generate_inline::<true>(group, pixels, out, lanes)
     }
 
     // `store_avx512` writes `Ray`s as seven f64 in this order.

@@ -9,7 +9,7 @@
 use crate::error::{Error, Result};
 use crate::film::{Channel, Image, LayerData, PixelSum};
 use crate::integrator::{Counters, Tracer};
-use crate::ray::{HitKey, Ray};
+use crate::ray::{HitKey, Ray, RayLanes};
 use crate::raygen::{Group, Kernel, RayGen};
 use crate::scene::{Layer, Scene};
 use crate::shading::BackFaces;
@@ -228,6 +228,8 @@ const GROUPS_PER_BATCH: usize = 4;
 struct TileBuffers {
     tracer: Tracer,
     rays: Vec<Ray>,
+    /// The same rays as f32 lanes, for the packet kernels.
+    lanes: RayLanes,
     out: Vec<DVec4>,
     xy: Vec<(u32, u32)>,
     sums: Vec<PixelSum>,
@@ -242,6 +244,7 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
     let TileBuffers {
         tracer,
         rays,
+        lanes,
         out,
         xy,
         sums,
@@ -253,6 +256,7 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
     let cap = GROUPS_PER_BATCH * BATCH_RAYS.max(SAMPLE_GROUP as usize);
     // Every ray of a batch is generated before it is read, every result traced.
     rays.resize(cap, Ray::new(DVec3::ZERO, DVec3::ZERO));
+    lanes.resize(cap);
     out.resize(cap, DVec4::ZERO);
     // Ray i is Camera::ray at SamplerKind::offset's position, made a batch at a time in SIMD
     // lanes, bit for bit the same (raygen.rs).
@@ -281,18 +285,16 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
             for (group, g) in &gens {
                 let start = end;
                 end += pixels.len() * g;
-                raygen.generate(group, xy, &mut rays[start..end]);
+                raygen.generate(group, xy, &mut rays[start..end], lanes, start);
             }
             let (rays, out) = (&rays[..end], &mut out[..end]);
-            tracer.trace_batch(scene, rays, out, &mut counters);
+            tracer.trace_batch(scene, rays, Some(&*lanes), out, &mut counters);
             let sums = &mut sums[c * chunk..c * chunk + pixels.len()];
             let mut end = 0;
             for (_, g) in &gens {
                 let start = end;
                 end += pixels.len() * g;
-                for (sum, cs) in sums.iter_mut().zip(out[start..end].chunks(*g)) {
-                    sum.add_all(cs);
-                }
+                PixelSum::add_rows(sums, &out[start..end], *g);
             }
         }
     }

@@ -5,7 +5,7 @@
 
 use glam::DVec3;
 use refshade::camera::{Camera, Projection};
-use refshade::ray::Ray;
+use refshade::ray::{Ray, RayLanes};
 use refshade::raygen::{Kernel, MAX_GROUP, RayGen};
 use refshade::sampler::{SamplerKind, uniform_stream};
 
@@ -111,7 +111,13 @@ fn check_kernel(kernel: Kernel) -> usize {
                                     let want = oracle(&cam, kind, spp, seed, px, s0, g);
                                     let mut got =
                                         vec![Ray::new(DVec3::NAN, DVec3::NAN); want.len()];
-                                    raygen.generate(&group, px, &mut got);
+                                    let mut lanes = RayLanes::default();
+                                    lanes.resize(want.len());
+                                    raygen.generate(&group, px, &mut got, &mut lanes, 0);
+                                    assert!(
+                                        lanes.describe(&got),
+                                        "{kernel:?}: the lanes are not the rays' f32 fields"
+                                    );
                                     for (i, (a, b)) in got.iter().zip(&want).enumerate() {
                                         assert_eq!(
                                             bits(a),
