@@ -21,7 +21,7 @@ mod common;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec4;
 use refshade::integrator::{Counters, trace_batch};
-use refshade::ray::{Hit, HitKey, Ray};
+use refshade::ray::{Hit, HitKey, Ray, Rays};
 use refshade::scene::Scene;
 use refshade::shade_lanes::{self, LANES, ShadingKernel};
 use refshade::shading::fragment;
@@ -215,7 +215,11 @@ fn per_hit(c: &mut Criterion) {
                 for lb in &lane_batches {
                     for chunk in lb.items.chunks(LANES) {
                         black_box(shade_lanes::refine(
-                            kernel, &scene, &lb.rays, &lb.hits, chunk,
+                            kernel,
+                            &scene,
+                            Rays::Structs(&lb.rays),
+                            &lb.hits,
+                            chunk,
                         ));
                     }
                 }
@@ -228,7 +232,13 @@ fn per_hit(c: &mut Criterion) {
                 b.iter(|| {
                     for lb in &lane_batches {
                         for chunk in lb.items.chunks(LANES) {
-                            let sl = shade_lanes::refine(kernel, &scene, &lb.rays, &lb.hits, chunk);
+                            let sl = shade_lanes::refine(
+                                kernel,
+                                &scene,
+                                Rays::Structs(&lb.rays),
+                                &lb.hits,
+                                chunk,
+                            );
                             black_box(shade_lanes::shade(kernel, &scene, &sl, None));
                         }
                     }

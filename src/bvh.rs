@@ -28,7 +28,7 @@ use obvhs::bvh2::node::Bvh2Node;
 use obvhs::{Boundable, BvhBuildParams};
 
 use crate::packet::{self, Kernel};
-use crate::ray::{Hit, HitKey, NO_PRIM, Ray, RayLanes};
+use crate::ray::{Hit, HitKey, NO_PRIM, Ray, Rays};
 use crate::triangle::{self, TriRay};
 
 /// Most triangles in one leaf (obvhs' presets use 8; notes/coherent-traversal.md found 2-8
@@ -468,25 +468,21 @@ impl Bvh {
     /// is [`Traversal::Scalar`]: the hits are the same bit for bit. Every element of `hits`
     /// is written (a miss as [`Hit::MISS`]), whatever it held.
     pub fn intersect_batch(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
-        self.intersect_batch_lanes(rays, after, None, hits);
+        self.intersect_rays(Rays::Structs(rays), after, hits);
     }
 
-    /// [`Bvh::intersect_batch`] of camera rays with their f32 lanes for the packet kernels
-    /// (`lanes`, when given, must describe `rays` and `after` must be [`HitKey::START`]
-    /// throughout: see [`RayLanes`]); the same hits.
-    pub fn intersect_batch_lanes(
-        &self,
-        rays: &[Ray],
-        after: &[HitKey],
-        lanes: Option<&RayLanes>,
-        hits: &mut [Hit],
-    ) {
+    /// [`Bvh::intersect_batch`] of rays in either form; camera rays ([`Rays::Camera`]) are
+    /// camera queries, `after` must be [`HitKey::START`] throughout. The same hits.
+    pub fn intersect_rays(&self, rays: Rays, after: &[HitKey], hits: &mut [Hit]) {
         assert_eq!(rays.len(), after.len());
         assert_eq!(rays.len(), hits.len());
         if let Traversal::Packet(k) = self.traversal {
-            return packet::intersect(k, self, rays, after, lanes, hits);
+            return packet::intersect(k, self, rays, after, hits);
         }
-        self.intersect_scalar(rays, after, hits);
+        rays.with_structs(0..rays.len(), |start, rs| {
+            let r = start..start + rs.len();
+            self.intersect_scalar(rs, &after[r.clone()], &mut hits[r]);
+        });
     }
 
     /// The single-ray loop of [`Bvh::intersect_batch`] (also the packets' fallback).

@@ -10,6 +10,7 @@
 //! load). In a profile of the 64-spp fill render most of `refine_avx512`'s time sat on those
 //! reloads; a gather puts the sixteen values straight into a register.
 
+use crate::camera_rays::WideFields;
 use crate::ray::{Hit, Ray};
 use crate::wide::{F, N, V3};
 use glam::Vec3;
@@ -23,6 +24,23 @@ pub(crate) trait Gather: Copy {
     fn hits(self, hits: &[Hit], j: &[u32; N]) -> ([u32; N], F, F);
     /// `(rays[i].origin, rays[i].dir)` for each lane's `i`.
     fn rays(self, rays: &[Ray], i: &[u32; N]) -> (V3, V3);
+    /// `table[i]` for each lane's `i`.
+    fn doubles(self, table: &[f64], i: &[u32; N]) -> F;
+    /// `(rays.ray(i).origin, rays.ray(i).dir)` for each lane's `i`, from camera rays' fields:
+    /// the varying three gathered, the shared three broadcast.
+    #[inline(always)]
+    fn camera_rays(self, rays: &WideFields, i: &[u32; N]) -> (V3, V3) {
+        // A loop, not `array::map`: a closure would not get the entry point's features.
+        let mut f = [F::splat(0.0); 6];
+        for (k, f) in f.iter_mut().enumerate() {
+            *f = match k.checked_sub(rays.first) {
+                Some(j) if j < 3 => self.doubles(rays.varying[j], i),
+                _ => F::splat(rays.shared[k]),
+            };
+        }
+        let [ox, oy, oz, dx, dy, dz] = f;
+        (V3::new(ox, oy, oz), V3::new(dx, dy, dz))
+    }
     /// `table[f]` for each lane's `f`, as three rows (corner 0, 1, 2).
     fn triangles(self, table: &[[u32; 3]], f: &[u32; N]) -> [[u32; N]; 3];
     /// `table[i].as_dvec3()` for each lane's `i`.
@@ -76,6 +94,15 @@ impl Gather for Loops {
             V3::new(F(r[0]), F(r[1]), F(r[2])),
             V3::new(F(r[3]), F(r[4]), F(r[5])),
         )
+    }
+
+    #[inline(always)]
+    fn doubles(self, table: &[f64], i: &[u32; N]) -> F {
+        let mut r = [0.0; N];
+        for k in 0..N {
+            r[k] = table[i[k] as usize];
+        }
+        F(r)
     }
 
     #[inline(always)]
@@ -288,6 +315,15 @@ pub(crate) mod x86 {
                     ),
                 )
             }
+        }
+
+        #[inline(always)]
+        fn doubles(self, table: &[f64], i: &[u32; N]) -> F {
+            let Some(idx) = word_index(load(i), table.len(), 1) else {
+                return Loops.doubles(table, i);
+            };
+            // SAFETY: `word_index` checked every i < table.len().
+            unsafe { doubles(table.as_ptr(), idx, 0) }
         }
 
         #[inline(always)]

@@ -13,7 +13,7 @@ use glam::Vec3;
 
 use crate::analytic::AnalyticShape;
 use crate::bvh::{BuildQuality, Bvh, Traversal};
-use crate::ray::{Hit, HitKey, NO_PRIM, Ray, RayLanes};
+use crate::ray::{Hit, HitKey, NO_PRIM, Ray, Rays};
 
 /// Everything a ray can hit, with one primitive id space.
 #[derive(Clone, Debug, Default)]
@@ -117,27 +117,22 @@ impl Geometry {
 
     /// [`Geometry::intersect`] for each ray (same results).
     pub fn intersect_batch(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
-        self.intersect_batch_lanes(rays, after, None, hits);
+        self.intersect_rays(Rays::Structs(rays), after, hits);
     }
 
-    /// [`Geometry::intersect_batch`] of camera rays that come with their f32 lanes (`lanes`,
-    /// when given, must describe `rays`: see [`RayLanes`]); the same hits.
-    pub fn intersect_batch_lanes(
-        &self,
-        rays: &[Ray],
-        after: &[HitKey],
-        lanes: Option<&RayLanes>,
-        hits: &mut [Hit],
-    ) {
-        self.bvh.intersect_batch_lanes(rays, after, lanes, hits);
+    /// [`Geometry::intersect_batch`] of rays in either form (camera rays are camera queries:
+    /// `after` must be [`HitKey::START`] throughout); the same hits.
+    pub fn intersect_rays(&self, rays: Rays, after: &[HitKey], hits: &mut [Hit]) {
+        self.bvh.intersect_rays(rays, after, hits);
         if self.analytic.is_empty() {
             return;
         }
         let first = self.triangles.len() as u32;
-        for ((ray, &a), best) in rays.iter().zip(after).zip(hits.iter_mut()) {
+        for (i, (&a, best)) in after.iter().zip(hits.iter_mut()).enumerate() {
+            let ray = rays.get(i);
             for (j, shape) in self.analytic.iter().enumerate() {
                 let prim = first + j as u32;
-                match shape.intersect(ray, prim, a) {
+                match shape.intersect(&ray, prim, a) {
                     Some(t) if t < best.t => {
                         *best = Hit {
                             t,

@@ -16,7 +16,7 @@
 //! transmittance toward it: opaque occluders block, translucent ones let 1 - alpha through.
 
 use crate::lighting;
-use crate::ray::{Hit, HitKey, Ray, RayLanes};
+use crate::ray::{Hit, HitKey, Ray, Rays};
 use crate::scene::{Scene, Settings};
 use crate::shade_lanes::{self, LANES, ShadingKernel, SurfaceLanes};
 use crate::shading::{self, BackFaces, ClampMode};
@@ -122,17 +122,15 @@ pub struct Tracer {
 
 /// Traces `rays` and writes each one's premultiplied RGBA to `out` (a one-off [`Tracer`]).
 pub fn trace_batch(scene: &Scene, rays: &[Ray], out: &mut [DVec4], counters: &mut Counters) {
-    Tracer::default().trace_batch(scene, rays, None, out, counters);
+    Tracer::default().trace_batch(scene, Rays::Structs(rays), out, counters);
 }
 
 impl Tracer {
-    /// Traces `rays` and writes each one's premultiplied RGBA to `out`. `ray_lanes`: camera rays'
-    /// f32 lanes for the packet kernels (they must describe `rays`, see [`RayLanes`]).
+    /// Traces `rays` and writes each one's premultiplied RGBA to `out`.
     pub fn trace_batch(
         &mut self,
         scene: &Scene,
-        rays: &[Ray],
-        ray_lanes: Option<&RayLanes>,
+        rays: Rays,
         out: &mut [DVec4],
         counters: &mut Counters,
     ) {
@@ -185,7 +183,7 @@ impl Tracer {
         loop {
             // The first layer is every ray from the start: no copies. Later layers gather
             // the continuing rays and their keys.
-            let (layer_rays, layer_keys): (&[Ray], &[HitKey]) = if first {
+            let (layer_rays, layer_keys): (Rays, &[HitKey]) = if first {
                 (rays, &self.start_keys[..n])
             } else {
                 if self.active.is_empty() {
@@ -194,22 +192,18 @@ impl Tracer {
                 self.layer_rays.clear();
                 self.layer_keys.clear();
                 for &i in &self.active {
-                    self.layer_rays.push(rays[i as usize]);
+                    self.layer_rays.push(rays.get(i as usize));
                     self.layer_keys.push(self.paths[i as usize].key);
                 }
-                (&self.layer_rays, &self.layer_keys)
+                (Rays::Structs(&self.layer_rays), &self.layer_keys)
             };
             let m = layer_rays.len();
             // Grown, never cleared: `intersect_batch` writes every hit it is given.
             if self.hits.len() < m {
                 self.hits.resize(m, Hit::MISS);
             }
-            // The first layer's keys are all HitKey::START.
-            let layer_lanes = ray_lanes.filter(|_| first);
             let hits = &mut self.hits[..m];
-            scene
-                .geometry
-                .intersect_batch_lanes(layer_rays, layer_keys, layer_lanes, hits);
+            scene.geometry.intersect_rays(layer_rays, layer_keys, hits);
             if first {
                 counters.camera_rays += m as u64;
             } else {
@@ -251,7 +245,7 @@ impl Tracer {
                         self.lane_hits.push((i, j as u32));
                         continue;
                     }
-                    let s = surface(scene, &rays[i as usize], &hit);
+                    let s = surface(scene, &rays.get(i as usize), &hit);
                     let mut to = sink!();
                     // Culled back faces are passed through.
                     if settings.back_faces == BackFaces::Cull && !s.front {

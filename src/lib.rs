@@ -17,7 +17,8 @@
 //!                                             packet/frustum.rs),
 //!                                             triangle.rs (watertight test), analytic.rs
 //!   -> camera rays            camera.rs, sampler.rs     one batch per tile and sample group,
-//!                             raygen.rs                 generated in SIMD lanes
+//!                             raygen.rs                 generated in SIMD lanes, kept in
+//!                             camera_rays.rs            lanes (f64 and f32 per field)
 //!   -> hit                    ray.rs          (t, primitive) in a total order
 //!   -> surface record         surface.rs      f64 refinement, normals, uv
 //!   -> shading mode           shading.rs      flat / faceted / Gouraud / Phong, back faces
@@ -48,6 +49,7 @@ pub mod analytic;
 pub mod bench;
 pub mod bvh;
 pub mod camera;
+pub mod camera_rays;
 pub mod debug_pixel;
 pub mod error;
 pub mod export;

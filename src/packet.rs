@@ -49,8 +49,9 @@ use lanes::{Avx2x8, Avx512x16};
 use lanes::{Lanes, MAX_LANES, Mask, Portable8};
 
 use crate::bvh::{Bvh, FAR_SCALE, UPPER_SCALE, lower_bound, upper_bound};
+use crate::camera_rays::{CameraRays, PacketLanes};
 use crate::isa::Isa;
-use crate::ray::{Hit, HitKey, NO_PRIM, PacketLanes, Ray, RayLanes};
+use crate::ray::{Hit, HitKey, NO_PRIM, Ray, Rays};
 use crate::triangle::{self, TriRay};
 
 /// Which compiled packet kernel runs.
@@ -89,25 +90,19 @@ impl Kernel {
     }
 }
 
-/// Closest hits of `rays` (see [`Bvh::intersect`]) with `kernel`, which must be available;
-/// `lanes`: the rays' f32 lanes, for camera queries (see [`RayLanes`]).
-pub(crate) fn intersect(
-    kernel: Kernel,
-    bvh: &Bvh,
-    rays: &[Ray],
-    after: &[HitKey],
-    lanes: Option<&RayLanes>,
-    hits: &mut [Hit],
-) {
+/// Closest hits of `rays` (see [`Bvh::intersect`]) with `kernel`, which must be available.
+/// Camera rays ([`Rays::Camera`]) are camera queries: every key is [`HitKey::START`].
+pub(crate) fn intersect(kernel: Kernel, bvh: &Bvh, rays: Rays, after: &[HitKey], hits: &mut [Hit]) {
     debug_assert!(kernel.available());
-    debug_assert!(
-        lanes.is_none_or(|l| l.describe(rays) && after.iter().all(|&k| k == HitKey::START))
-    );
+    debug_assert!(matches!(rays, Rays::Structs(_)) || after.iter().all(|&k| k == HitKey::START));
     let mut deferred = Vec::new();
-    let n = dispatch::<false>(kernel, bvh, rays, after, lanes, hits, &mut deferred);
+    let n = dispatch::<false>(kernel, bvh, rays, after, hits, &mut deferred);
     for &c in &deferred {
         let r = c as usize * n..(c as usize * n + n).min(rays.len());
-        bvh.intersect_scalar(&rays[r.clone()], &after[r.clone()], &mut hits[r]);
+        rays.with_structs(r, |start, rs| {
+            let r = start..start + rs.len();
+            bvh.intersect_scalar(rs, &after[r.clone()], &mut hits[r]);
+        });
     }
 }
 
@@ -120,32 +115,31 @@ pub(crate) fn intersect(
 fn dispatch<const ANY_HIT: bool>(
     kernel: Kernel,
     bvh: &Bvh,
-    rays: &[Ray],
+    rays: Rays,
     after: &[HitKey],
-    lanes: Option<&RayLanes>,
     hits: &mut [Hit],
     deferred: &mut Vec<u32>,
 ) -> usize {
     match kernel {
         Kernel::Portable8 => {
-            run::<Portable8, ANY_HIT>(bvh, rays, after, lanes, hits, deferred);
+            run::<Portable8, ANY_HIT>(bvh, rays, after, hits, deferred);
             8
         }
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx2x8 => {
             // SAFETY: the caller checked `kernel.available()`: the CPU has these features.
-            unsafe { x86::run_avx2::<ANY_HIT>(bvh, rays, after, lanes, hits, deferred) };
+            unsafe { x86::run_avx2::<ANY_HIT>(bvh, rays, after, hits, deferred) };
             8
         }
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx512x16 => {
             // SAFETY: as above.
-            unsafe { x86::run_avx512::<ANY_HIT>(bvh, rays, after, lanes, hits, deferred) };
+            unsafe { x86::run_avx512::<ANY_HIT>(bvh, rays, after, hits, deferred) };
             16
         }
         #[cfg(not(target_arch = "x86_64"))]
         _ => {
-            run::<Portable8, ANY_HIT>(bvh, rays, after, lanes, hits, deferred);
+            run::<Portable8, ANY_HIT>(bvh, rays, after, hits, deferred);
             8
         }
     }
@@ -172,7 +166,7 @@ pub(crate) fn occluded(
     {
         let h = &mut hits[..r.len()];
         deferred.clear();
-        let n = dispatch::<true>(kernel, bvh, r, a, None, h, &mut deferred);
+        let n = dispatch::<true>(kernel, bvh, Rays::Structs(r), a, h, &mut deferred);
         for (o, h) in o.iter_mut().zip(h.iter()) {
             *o = h.is_hit();
         }
@@ -190,25 +184,23 @@ mod x86 {
     #[target_feature(enable = "avx2")]
     pub(super) fn run_avx2<const ANY_HIT: bool>(
         bvh: &Bvh,
-        rays: &[Ray],
+        rays: Rays,
         after: &[HitKey],
-        lanes: Option<&RayLanes>,
         hits: &mut [Hit],
         deferred: &mut Vec<u32>,
     ) {
-        run::<Avx2x8, ANY_HIT>(bvh, rays, after, lanes, hits, deferred)
+        run::<Avx2x8, ANY_HIT>(bvh, rays, after, hits, deferred)
     }
 
     #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
     pub(super) fn run_avx512<const ANY_HIT: bool>(
         bvh: &Bvh,
-        rays: &[Ray],
+        rays: Rays,
         after: &[HitKey],
-        lanes: Option<&RayLanes>,
         hits: &mut [Hit],
         deferred: &mut Vec<u32>,
     ) {
-        run::<Avx512x16, ANY_HIT>(bvh, rays, after, lanes, hits, deferred)
+        run::<Avx512x16, ANY_HIT>(bvh, rays, after, hits, deferred)
     }
 }
 
@@ -393,29 +385,34 @@ impl<V: Lanes> Packet<V> {
     /// test of the single-ray traversal too: every answer is then a miss, and `best` holds
     /// [`Hit::MISS`]. Background rays (most of the headline's) stop here, before the
     /// permutation, the shear and the coherence test are set up.
-    ///
-    /// `camera`: the lanes of `rays` from their [`RayLanes`] (camera queries, `V::N` rays).
     fn new(
-        rays: &[Ray],
+        rays: &PacketRays,
         after: &[HitKey],
-        camera: Option<PacketLanes>,
         best: &mut [Hit],
         root: &Aabb,
     ) -> Option<Packet<V>> {
-        debug_assert!(rays.len() <= V::N && rays.len() == after.len());
-        debug_assert!(rays.len() == best.len());
-        let ([ox, oy, oz, dx, dy, dz], (t_lo, t_hi, unbounded)) = match camera {
-            // t_max = +inf and the key HitKey::START for every lane.
-            Some(l) => (
-                camera_lanes(&l),
-                (
+        let n = rays.len();
+        debug_assert!(n <= V::N && n == after.len());
+        debug_assert!(n == best.len());
+        // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
+        let ([ox, oy, oz, dx, dy, dz], (t_lo, t_hi, unbounded)) = match *rays {
+            PacketRays::Structs(r) => (V::load_rays(r), Self::bounds(r, after)),
+            // Camera queries: t_max = +inf and the key HitKey::START in every lane.
+            PacketRays::Camera { rays, first, len } => {
+                let lanes = if len == V::N {
+                    camera_lanes(&rays.lanes(first))
+                } else {
+                    let r: SmallVec<[Ray; MAX_LANES]> =
+                        (first..first + len).map(|i| rays.ray(i)).collect();
+                    V::load_rays(&r)
+                };
+                let bounds = (
                     V::splat(lower_bound(HitKey::START)),
                     V::splat(upper_bound(f64::INFINITY)),
                     true,
-                ),
-            ),
-            // f64 -> f32 as glam's as_vec3 (round to nearest). Missing lanes get d = (0, 0, 1).
-            None => (V::load_rays(rays), Self::bounds(rays, after)),
+                );
+                (lanes, bounds)
+            }
         };
         let (zero, inf) = (V::splat(0.0), V::splat(f32::INFINITY));
 
@@ -429,11 +426,7 @@ impl<V: Lanes> Packet<V> {
             .and(finite(dy))
             .and(finite(dz))
             .and_not(dx.eq(zero).and(dy.eq(zero)).and(dz.eq(zero)));
-        let present = if rays.len() >= 32 {
-            u32::MAX
-        } else {
-            (1u32 << rays.len()) - 1
-        };
+        let present = if n >= 32 { u32::MAX } else { (1u32 << n) - 1 };
         let pending = ok.bits() & present;
         let on = V::mask(pending);
         let t_hi = V::select(on, t_hi, V::splat(f32::NEG_INFINITY));
@@ -451,15 +444,16 @@ impl<V: Lanes> Packet<V> {
             best.fill(Hit::MISS);
             return None;
         }
-        if unbounded {
-            best.fill(Hit::MISS);
-        } else {
-            for (r, b) in rays.iter().zip(best.iter_mut()) {
-                *b = Hit {
-                    t: r.t_max,
-                    ..Hit::MISS
-                };
+        match rays {
+            PacketRays::Structs(r) if !unbounded => {
+                for (r, b) in r.iter().zip(best.iter_mut()) {
+                    *b = Hit {
+                        t: r.t_max,
+                        ..Hit::MISS
+                    };
+                }
             }
+            _ => best.fill(Hit::MISS),
         }
 
         // TriRay::new: kz = argmax |d| (ties to the later axis), kx, ky the next two,
@@ -540,8 +534,7 @@ impl<V: Lanes> Packet<V> {
             _ => None,
         };
         // `pending != 0` here, and that lane's direction is finite and not zero.
-        let d0 = rays[pending.trailing_zeros() as usize].dir;
-        let mean_dir = Vec3A::new(d0.x as f32, d0.y as f32, d0.z as f32);
+        let mean_dir = rays.dir_f32(pending.trailing_zeros() as usize);
         Some(Packet {
             ox,
             oy,
@@ -878,7 +871,8 @@ impl<V: Lanes> Packet<V> {
                 todo &= todo - 1;
                 if zero & (1 << l) != 0 {
                     // The lane is valid, so from_ray gives its TriRay (the scalar test's own).
-                    let h = TriRay::from_ray(&q.rays[l]).and_then(|r| triangle::intersect(&r, tri));
+                    let ray = q.rays.ray(l);
+                    let h = TriRay::from_ray(&ray).and_then(|r| triangle::intersect(&r, tri));
                     if let Some(h) = h {
                         self.accept::<ANY_HIT>(q, l, h.t, id, || (h.u, h.v));
                     }
@@ -892,9 +886,59 @@ impl<V: Lanes> Packet<V> {
 
 /// One packet's rays, keys and (running) closest hits, as the caller passed them.
 struct Query<'a> {
-    rays: &'a [Ray],
+    rays: PacketRays<'a>,
     after: &'a [HitKey],
     best: &'a mut [Hit],
+}
+
+/// The rays of one packet: structs, or camera rays `first..first + len` in lanes.
+#[derive(Clone, Copy)]
+enum PacketRays<'a> {
+    Structs(&'a [Ray]),
+    Camera {
+        rays: &'a CameraRays,
+        first: usize,
+        len: usize,
+    },
+}
+
+impl<'a> PacketRays<'a> {
+    #[inline(always)]
+    fn of(rays: Rays<'a>, first: usize, len: usize) -> PacketRays<'a> {
+        match rays {
+            Rays::Structs(r) => PacketRays::Structs(&r[first..first + len]),
+            Rays::Camera(rays) => PacketRays::Camera { rays, first, len },
+        }
+    }
+
+    #[inline(always)]
+    fn len(&self) -> usize {
+        match *self {
+            PacketRays::Structs(r) => r.len(),
+            PacketRays::Camera { len, .. } => len,
+        }
+    }
+
+    /// Lane `l`'s direction in f32 (`as f32` of each component).
+    #[inline(always)]
+    fn dir_f32(&self, l: usize) -> Vec3A {
+        match *self {
+            PacketRays::Structs(r) => {
+                let d = r[l].dir;
+                Vec3A::new(d.x as f32, d.y as f32, d.z as f32)
+            }
+            PacketRays::Camera { rays, first, .. } => Vec3A::from_array(rays.dir_f32(first + l)),
+        }
+    }
+
+    /// Lane `l`'s ray.
+    #[inline(always)]
+    fn ray(&self, l: usize) -> Ray {
+        match *self {
+            PacketRays::Structs(r) => r[l],
+            PacketRays::Camera { rays, first, .. } => rays.ray(first + l),
+        }
+    }
 }
 
 /// Edge functions, their sum and the unscaled vertex depths of one triangle in every lane.
@@ -942,9 +986,8 @@ fn camera_lanes<V: Lanes>(l: &PacketLanes) -> [V; 6] {
 #[inline(always)]
 fn run<V: Lanes, const ANY_HIT: bool>(
     bvh: &Bvh,
-    rays: &[Ray],
+    rays: Rays,
     after: &[HitKey],
-    lanes: Option<&RayLanes>,
     hits: &mut [Hit],
     deferred: &mut Vec<u32>,
 ) {
@@ -967,25 +1010,13 @@ fn run<V: Lanes, const ANY_HIT: bool>(
     assert!(V::GROUP <= frustum::MAX_GROUP);
     let mut packets: SmallVec<[Packet<V>; frustum::MAX_GROUP]> = SmallVec::new();
     let group = V::N * V::GROUP;
-    for (g, ((rg, ag), hg)) in rays
-        .chunks(group)
-        .zip(after.chunks(group))
-        .zip(hits.chunks_mut(group))
-        .enumerate()
-    {
+    for (g, (ag, hg)) in after.chunks(group).zip(hits.chunks_mut(group)).enumerate() {
         packets.clear();
         let mut queries: SmallVec<[Query<'_>; frustum::MAX_GROUP]> = SmallVec::new();
-        for (c, ((r, a), h)) in rg
-            .chunks(V::N)
-            .zip(ag.chunks(V::N))
-            .zip(hg.chunks_mut(V::N))
-            .enumerate()
-        {
-            // A whole packet of camera rays loads its lanes as they are.
-            let camera = lanes
-                .filter(|_| r.len() == V::N)
-                .map(|l| l.at(g * group + c * V::N));
-            let Some(p) = Packet::<V>::new(r, a, camera, h, root) else {
+        for (c, (a, h)) in ag.chunks(V::N).zip(hg.chunks_mut(V::N)).enumerate() {
+            let first = g * group + c * V::N;
+            let r = PacketRays::of(rays, first, a.len());
+            let Some(p) = Packet::<V>::new(&r, a, h, root) else {
                 continue;
             };
             if !p.coherent() {
@@ -1240,29 +1271,6 @@ mod tests {
         static LANE_BATCHES: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
     }
 
-    /// The f32 lanes of `rays` if they are camera rays as raygen.rs makes them (one origin,
-    /// no `t_max`).
-    fn camera_lanes_of(rays: &[Ray]) -> Option<RayLanes> {
-        let o = rays.first()?.origin;
-        if !rays
-            .iter()
-            .all(|r| r.origin == o && r.t_max == f64::INFINITY)
-        {
-            return None;
-        }
-        let mut lanes = RayLanes::default();
-        lanes.resize(rays.len());
-        let o = o.as_vec3();
-        let shared = [o.x, o.y, o.z, 0.0, 0.0, 0.0];
-        let [x, y, z] = lanes.fields_mut(3, shared, 0..rays.len());
-        for (i, r) in rays.iter().enumerate() {
-            let d = r.dir.as_vec3();
-            (x[i], y[i], z[i]) = (d.x, d.y, d.z);
-        }
-        assert!(lanes.describe(rays));
-        Some(lanes)
-    }
-
     /// Steps every ray through all its hits with the scalar traversal and checks that each
     /// other traversal gives the same hit bits for the same keys, and the same occlusion.
     fn check_paths(tris: &[[Vec3; 3]], rays: &[Ray]) -> usize {
@@ -1277,7 +1285,7 @@ mod tests {
             bvh.occluded_batch(rays, &keys, &mut blocked_ref);
             // The first layer of rays from one origin, all unbounded, is a camera query: the
             // kernels also take it from the rays' f32 lanes.
-            let lanes = (_layer == 0).then(|| camera_lanes_of(rays)).flatten();
+            let lanes = (_layer == 0).then(|| CameraRays::from_rays(rays)).flatten();
             for t in traversals().into_iter().skip(1) {
                 bvh.set_traversal(t);
                 let mut hits = vec![Hit::MISS; rays.len()];
@@ -1287,7 +1295,7 @@ mod tests {
                 }
                 if let Some(lanes) = &lanes {
                     hits.fill(Hit::MISS);
-                    bvh.intersect_batch_lanes(rays, &keys, Some(lanes), &mut hits);
+                    bvh.intersect_rays(Rays::Camera(lanes), &keys, &mut hits);
                     for (i, (a, b)) in hits.iter().zip(&reference).enumerate() {
                         assert_eq!(bits_of(a), bits_of(b), "{t:?} lanes, ray {i} {:?}", rays[i]);
                     }
@@ -1366,9 +1374,12 @@ mod tests {
             let mut best = [Hit::MISS; 8];
             // A root box holding everything, so that only the bounds can drop a lane.
             let everywhere = Aabb::new(Vec3A::NEG_INFINITY, Vec3A::INFINITY);
-            let Some(p) =
-                Packet::<Portable8>::new(&rays[..8], &keys[..8], None, &mut best, &everywhere)
-            else {
+            let Some(p) = Packet::<Portable8>::new(
+                &PacketRays::Structs(&rays[..8]),
+                &keys[..8],
+                &mut best,
+                &everywhere,
+            ) else {
                 continue;
             };
             let all = Portable8::mask(u32::MAX);

@@ -4,6 +4,7 @@
 //! Triangle traversal converts them to f32 once per query (the BVH and the triangle test are
 //! f32 with an f64 fallback, see `triangle.rs`).
 
+pub use crate::camera_rays::CameraRays;
 use glam::DVec3;
 use std::ops::Range;
 
@@ -88,98 +89,47 @@ impl Hit {
     }
 }
 
-/// A batch's camera rays once more as f32 lanes, for the packet kernels (`packet.rs`): field
-/// `k` of ray `i` (origin `k` = 0, 1, 2, direction 3, 4, 5) rounded to f32 (`as f32`, to
-/// nearest, as the kernels round a [`Ray`]). Camera rays share either their origin
-/// (perspective) or their direction (orthographic): the three fields that vary are stored
-/// per lane, the shared three once.
-///
-/// Why: `raygen.rs` computes the rays lane by lane and writes them beside the `Ray` structs,
-/// so a packet's sixteen rays arrive as three vector loads and three broadcasts; read from
-/// the structs they were sixteen 56-byte loads and a transpose (3.4 % of the headline
-/// render's profile), plus a scan of every `t_max` and key. Lanes given with a batch
-/// therefore also promise camera queries: every ray's `t_max` is +inf and every key is
-/// [`HitKey::START`].
-#[derive(Clone, Debug, Default)]
-pub struct RayLanes {
-    len: usize,
-    /// Fields `first..first + 3` vary from ray to ray: `varying[k - first]`.
-    first: usize,
-    varying: [Vec<f32>; 3],
-    /// The other fields, the same for every ray (the varying ones' entries unused).
-    shared: [f32; 6],
+/// A batch of rays, as the integrator and the accelerator take it: `Ray` structs, or camera
+/// rays in lanes as `raygen.rs` makes them (their fields are the structs' fields, bit for bit).
+#[derive(Clone, Copy, Debug)]
+pub enum Rays<'a> {
+    Structs(&'a [Ray]),
+    Camera(&'a CameraRays),
 }
 
-/// A packet's view of [`RayLanes`] (see [`RayLanes::at`]).
-pub struct PacketLanes<'a> {
-    pub first: usize,
-    pub varying: [&'a [f32; RayLanes::PAD]; 3],
-    pub shared: [f32; 6],
-}
-
-impl RayLanes {
-    /// Lanes readable past the last ray, so [`RayLanes::at`] gives a whole packet anywhere.
-    pub const PAD: usize = 16;
-
-    /// Room for `n` rays; the lanes' values are left as they were (overwrite them).
-    pub fn resize(&mut self, n: usize) {
-        self.len = n;
-        for f in &mut self.varying {
-            f.resize(n + Self::PAD, 0.0);
-        }
-    }
-
+impl Rays<'_> {
     pub fn len(&self) -> usize {
-        self.len
+        match self {
+            Rays::Structs(r) => r.len(),
+            Rays::Camera(c) => c.len(),
+        }
     }
 
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.len() == 0
     }
 
-    /// Sets the shared fields (all but `first..first + 3`, which must be 0 or 3) to `shared`'s
-    /// and returns the varying fields of rays `range`, to write.
-    pub fn fields_mut(
-        &mut self,
-        first: usize,
-        shared: [f32; 6],
-        range: Range<usize>,
-    ) -> [&mut [f32]; 3] {
-        assert!(range.end <= self.len && (first == 0 || first == 3));
-        (self.first, self.shared) = (first, shared);
-        self.varying.each_mut().map(|v| &mut v[range.clone()])
-    }
-
-    /// The lanes of the [`RayLanes::PAD`] rays from ray `i` (the last ones may lie past the
-    /// batch's rays).
+    /// Ray `i`.
     #[inline(always)]
-    pub fn at(&self, i: usize) -> PacketLanes<'_> {
-        assert!(i < self.len);
-        fn lanes(f: &[f32], i: usize) -> &[f32; RayLanes::PAD] {
-            f[i..i + RayLanes::PAD].try_into().unwrap()
-        }
-        let v = &self.varying;
-        PacketLanes {
-            first: self.first,
-            varying: [lanes(&v[0], i), lanes(&v[1], i), lanes(&v[2], i)],
-            shared: self.shared,
+    pub fn get(&self, i: usize) -> Ray {
+        match self {
+            Rays::Structs(r) => r[i],
+            Rays::Camera(c) => c.ray(i),
         }
     }
 
-    /// Whether these are the lanes of `rays` (the first `rays.len()`), bit for bit, and every
-    /// ray is a camera query's (`t_max` = +inf): the promise of the type.
-    pub fn describe(&self, rays: &[Ray]) -> bool {
-        rays.len() <= self.len
-            && rays.iter().enumerate().all(|(i, r)| {
-                let [a, b] = [r.origin, r.dir].map(|v| v.as_vec3().to_array());
-                let want = [a, b].concat();
-                (0..6usize).all(|k| {
-                    let got = match k.checked_sub(self.first) {
-                        Some(j) if j < 3 => self.varying[j][i],
-                        _ => self.shared[k],
-                    };
-                    got.to_bits() == want[k].to_bits()
-                }) && r.t_max == f64::INFINITY
-            })
+    /// `f` of rays `range` as structs (camera rays written out on the stack, in runs of 16).
+    pub fn with_structs(&self, range: Range<usize>, mut f: impl FnMut(usize, &[Ray])) {
+        match self {
+            Rays::Structs(r) => f(range.start, &r[range]),
+            Rays::Camera(c) => {
+                for start in range.clone().step_by(16) {
+                    let end = (start + 16).min(range.end);
+                    let rays: smallvec::SmallVec<[Ray; 16]> =
+                        (start..end).map(|i| c.ray(i)).collect();
+                    f(start, &rays);
+                }
+            }
+        }
     }
 }

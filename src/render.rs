@@ -6,15 +6,16 @@
 //! stateless sampler, each tile sums its pixels' samples in sample order, and counters are
 //! integers. So the image is identical bit for bit at any thread count and tile size.
 
+use crate::camera_rays::CameraRays;
 use crate::error::{Error, Result};
 use crate::film::{Channel, Image, LayerData, PixelSum};
 use crate::integrator::{Counters, Tracer};
-use crate::ray::{HitKey, Ray, RayLanes};
+use crate::ray::{HitKey, Ray, Rays};
 use crate::raygen::{Group, Kernel, RayGen};
 use crate::scene::{Layer, Scene};
 use crate::shading::BackFaces;
 use crate::surface::surface;
-use glam::{DVec3, DVec4};
+use glam::DVec4;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use smallvec::SmallVec;
@@ -227,9 +228,7 @@ const GROUPS_PER_BATCH: usize = 4;
 #[derive(Default)]
 struct TileBuffers {
     tracer: Tracer,
-    rays: Vec<Ray>,
-    /// The same rays as f32 lanes, for the packet kernels.
-    lanes: RayLanes,
+    rays: CameraRays,
     out: Vec<DVec4>,
     xy: Vec<(u32, u32)>,
     sums: Vec<PixelSum>,
@@ -244,7 +243,6 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
     let TileBuffers {
         tracer,
         rays,
-        lanes,
         out,
         xy,
         sums,
@@ -255,8 +253,6 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
     sums.resize(n, PixelSum::default());
     let cap = GROUPS_PER_BATCH * BATCH_RAYS.max(SAMPLE_GROUP as usize);
     // Every ray of a batch is generated before it is read, every result traced.
-    rays.resize(cap, Ray::new(DVec3::ZERO, DVec3::ZERO));
-    lanes.resize(cap);
     out.resize(cap, DVec4::ZERO);
     // Ray i is Camera::ray at SamplerKind::offset's position, made a batch at a time in SIMD
     // lanes, bit for bit the same (raygen.rs).
@@ -281,14 +277,15 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
         for (c, pixels) in order.chunks(chunk).enumerate() {
             xy.clear();
             xy.extend(pixels.iter().map(|&(dx, dy)| (t.x0 + dx, t.y0 + dy)));
+            rays.set_len(gens.iter().map(|(_, g)| pixels.len() * g).sum());
             let mut end = 0;
             for (group, g) in &gens {
                 let start = end;
                 end += pixels.len() * g;
-                raygen.generate(group, xy, &mut rays[start..end], lanes, start);
+                raygen.generate(group, xy, rays, start);
             }
-            let (rays, out) = (&rays[..end], &mut out[..end]);
-            tracer.trace_batch(scene, rays, Some(&*lanes), out, &mut counters);
+            let out = &mut out[..end];
+            tracer.trace_batch(scene, Rays::Camera(rays), out, &mut counters);
             let sums = &mut sums[c * chunk..c * chunk + pixels.len()];
             let mut end = 0;
             for (_, g) in &gens {

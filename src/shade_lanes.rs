@@ -25,7 +25,7 @@ use crate::isa::Isa;
 use crate::light::{Attenuation, Light};
 use crate::lighting::SpecularModel;
 use crate::power;
-use crate::ray::{Hit, Ray};
+use crate::ray::{Hit, Rays};
 use crate::scene::{Body, Object, Scene};
 use crate::shading::{BackFaces, ClampMode, ShadingMode};
 use crate::surface::TrianglePlane;
@@ -138,7 +138,7 @@ impl SurfaceLanes {
 pub fn refine(
     kernel: ShadingKernel,
     scene: &Scene,
-    rays: &[Ray],
+    rays: Rays,
     hits: &[Hit],
     items: &[(u32, u32)],
 ) -> SurfaceLanes {
@@ -226,7 +226,7 @@ mod x86 {
     #[target_feature(enable = "avx2")]
     pub(super) fn refine_avx2(
         scene: &Scene,
-        rays: &[Ray],
+        rays: Rays,
         hits: &[Hit],
         items: &[(u32, u32)],
     ) -> SurfaceLanes {
@@ -236,7 +236,7 @@ mod x86 {
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
     pub(super) fn refine_avx512(
         scene: &Scene,
-        rays: &[Ray],
+        rays: Rays,
         hits: &[Hit],
         items: &[(u32, u32)],
     ) -> SurfaceLanes {
@@ -291,7 +291,7 @@ struct Gathered {
 fn gather<G: Gather>(
     g: G,
     scene: &Scene,
-    rays: &[Ray],
+    rays: Rays,
     hits: &[Hit],
     items: &[(u32, u32)],
 ) -> Gathered {
@@ -301,7 +301,10 @@ fn gather<G: Gather>(
     };
     let (ray, j) = g.items(items);
     let (prim, u, v) = g.hits(hits, &j);
-    let (o, d) = g.rays(rays, &ray);
+    let (o, d) = match rays {
+        Rays::Structs(r) => g.rays(r, &ray),
+        Rays::Camera(c) => g.camera_rays(&c.wide(), &ray),
+    };
 
     // Usually every lane hits one mesh: an object's triangles are the primitives
     // first_prim..first_prim + count (`scene::load`), so a range test finds that.
@@ -404,7 +407,7 @@ fn gather<G: Gather>(
 fn refine_lanes<G: Gather, L: Lanes>(
     gat: G,
     scene: &Scene,
-    rays: &[Ray],
+    rays: Rays,
     hits: &[Hit],
     items: &[(u32, u32)],
 ) -> SurfaceLanes {

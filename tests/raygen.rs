@@ -5,7 +5,8 @@
 
 use glam::DVec3;
 use refshade::camera::{Camera, Projection};
-use refshade::ray::{Ray, RayLanes};
+use refshade::camera_rays::CameraRays;
+use refshade::ray::Ray;
 use refshade::raygen::{Kernel, MAX_GROUP, RayGen};
 use refshade::sampler::{SamplerKind, uniform_stream};
 
@@ -83,6 +84,9 @@ fn pixels(w: u32, h: u32, rng: &mut impl FnMut() -> f64) -> Vec<(u32, u32)> {
     p
 }
 
+/// Where in its batch a generated run starts.
+const AT: usize = 3;
+
 /// Checks `kernel` against the oracle over all cases; returns how many rays it compared.
 fn check_kernel(kernel: Kernel) -> usize {
     let mut rng = uniform_stream(17);
@@ -109,15 +113,14 @@ fn check_kernel(kernel: Kernel) -> usize {
                             for chunk in [1, 3, 17, pixels.len()] {
                                 for px in pixels.chunks(chunk) {
                                     let want = oracle(&cam, kind, spp, seed, px, s0, g);
-                                    let mut got =
-                                        vec![Ray::new(DVec3::NAN, DVec3::NAN); want.len()];
-                                    let mut lanes = RayLanes::default();
-                                    lanes.resize(want.len());
-                                    raygen.generate(&group, px, &mut got, &mut lanes, 0);
-                                    assert!(
-                                        lanes.describe(&got),
-                                        "{kernel:?}: the lanes are not the rays' f32 fields"
-                                    );
+                                    // Written after three rays of another call, as a
+                                    // batch's later sample groups are.
+                                    let mut rays = CameraRays::default();
+                                    rays.set_len(AT + want.len());
+                                    raygen.generate(&group, px, &mut rays, AT);
+                                    assert!(rays.consistent(), "{kernel:?}: f32 lanes");
+                                    let got: Vec<Ray> =
+                                        (0..want.len()).map(|i| rays.ray(AT + i)).collect();
                                     for (i, (a, b)) in got.iter().zip(&want).enumerate() {
                                         assert_eq!(
                                             bits(a),

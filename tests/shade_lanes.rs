@@ -4,7 +4,9 @@
 
 mod common;
 
+use refshade::camera_rays::CameraRays;
 use refshade::film::Image;
+use refshade::ray::Rays;
 use refshade::sampler::SamplerKind;
 use refshade::scene::Scene;
 use refshade::shade_lanes::{self, ShadingKernel};
@@ -255,6 +257,7 @@ fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
             }
         }
     }
+    let camera = CameraRays::from_rays(&rays).expect("camera rays from one eye");
     let n_lights = scene.lights.len();
     let vis_of = |ray: u32, l: usize| ((ray as usize + 3 * l) % 5) as f64 / 4.0;
     for k in ShadingKernel::ALL {
@@ -266,7 +269,14 @@ fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
             let items: Vec<_> = (0..chunk.len() as u32)
                 .map(|j| (chunk[j as usize].0, j))
                 .collect();
-            let sl = shade_lanes::refine(k, scene, &rays, &layer, &items);
+            let sl = shade_lanes::refine(k, scene, Rays::Structs(&rays), &layer, &items);
+            // The same records from the rays as camera lanes (render.rs's batches).
+            let as_lanes = shade_lanes::refine(k, scene, Rays::Camera(&camera), &layer, &items);
+            assert_eq!(
+                format!("{as_lanes:?}"),
+                format!("{sl:?}"),
+                "{what}: camera lanes"
+            );
             let mut vis = vec![1.0; shade_lanes::LANES * n_lights];
             for (lane, &(r, _)) in chunk.iter().enumerate() {
                 for l in 0..n_lights {
