@@ -45,6 +45,8 @@ pub(crate) trait Gather: Copy {
     fn triangles(self, table: &[[u32; 3]], f: &[u32; N]) -> [[u32; N]; 3];
     /// `table[i].as_dvec3()` for each lane's `i`.
     fn vec3s(self, table: &[Vec3], i: &[u32; N]) -> V3;
+    /// `table[f].map(as_dvec3)` for each lane's `f`: a triangle's three corners.
+    fn corners(self, table: &[[Vec3; 3]], f: &[u32; N]) -> [V3; 3];
 }
 
 /// Lane by lane, on any CPU.
@@ -113,6 +115,22 @@ impl Gather for Loops {
             (c[0][k], c[1][k], c[2][k]) = (t[0], t[1], t[2]);
         }
         c
+    }
+
+    #[inline(always)]
+    fn corners(self, table: &[[Vec3; 3]], f: &[u32; N]) -> [V3; 3] {
+        let mut c = [[[0.0f32; N]; 3]; 3];
+        for k in 0..N {
+            let t = table[f[k] as usize];
+            for (corner, v) in c.iter_mut().zip(t) {
+                (corner[0][k], corner[1][k], corner[2][k]) = (v.x, v.y, v.z);
+            }
+        }
+        let mut v = [V3::splat(glam::DVec3::ZERO); 3];
+        for (v, c) in v.iter_mut().zip(&c) {
+            *v = V3::new(widen(&c[0]), widen(&c[1]), widen(&c[2]));
+        }
+        v
     }
 
     #[inline(always)]
@@ -343,6 +361,28 @@ pub(crate) mod x86 {
         }
 
         #[inline(always)]
+        fn corners(self, table: &[[Vec3; 3]], f: &[u32; N]) -> [V3; 3] {
+            let Some(idx) = word_index(load(f), table.len(), 9) else {
+                return Loops.corners(table, f);
+            };
+            // SAFETY: `word_index` checked every f < table.len(); `[Vec3; 3]` is nine f32
+            // (`Vec3` is `#[repr(C)] { x, y, z: f32 }`, size asserted above).
+            unsafe {
+                let base = table.as_ptr() as *const f32;
+                // No closure: it would not get this function's features.
+                let mut c = [V3::splat(glam::DVec3::ZERO); 3];
+                for (k, c) in c.iter_mut().enumerate() {
+                    *c = V3::new(
+                        floats(base, idx, 3 * k),
+                        floats(base, idx, 3 * k + 1),
+                        floats(base, idx, 3 * k + 2),
+                    );
+                }
+                c
+            }
+        }
+
+        #[inline(always)]
         fn vec3s(self, table: &[Vec3], i: &[u32; N]) -> V3 {
             let Some(idx) = word_index(load(i), table.len(), 3) else {
                 return Loops.vec3s(table, i);
@@ -382,6 +422,10 @@ mod tests {
             .map(|k| Vec3::new(k as f32 * 0.37, -(k as f32) / 3.0, 1e-40 * k as f32))
             .collect();
         let tris: Vec<[u32; 3]> = (0..500).map(|k| [k, 2 * k + 1, 3 * k + 2]).collect();
+        let corners: Vec<[Vec3; 3]> = tris
+            .iter()
+            .map(|t| t.map(|i| vec3s[i as usize % vec3s.len()]))
+            .collect();
         let hits: Vec<Hit> = (0..300)
             .map(|k| Hit {
                 t: k as f64,
@@ -413,6 +457,10 @@ mod tests {
             assert_eq!((bits(&o), bits(&d)), (bits(&lo), bits(&ld)));
             assert_eq!(g.triangles(&tris, &f), Loops.triangles(&tris, &f));
             assert_eq!(bits(&g.vec3s(&vec3s, &v)), bits(&Loops.vec3s(&vec3s, &v)));
+            let (c, lc) = (g.corners(&corners, &f), Loops.corners(&corners, &f));
+            for (c, lc) in c.iter().zip(&lc) {
+                assert_eq!(bits(c), bits(lc));
+            }
         }
     }
 

@@ -71,6 +71,11 @@ impl Geometry {
         (prim as usize) < self.triangles.len()
     }
 
+    /// Every triangle's corners, as given to [`Geometry::new`], by primitive id.
+    pub fn triangles(&self) -> &[[Vec3; 3]] {
+        &self.triangles
+    }
+
     /// The corners of triangle `prim`, as given to [`Geometry::new`].
     pub fn triangle(&self, prim: u32) -> [Vec3; 3] {
         self.triangles[prim as usize]

@@ -329,9 +329,10 @@ fn gather<G: Gather>(
         let p = if let Some([a, b, c]) = corners {
             [V3::splat(a), V3::splat(b), V3::splat(c)]
         } else {
-            let [a, b, c] = g.triangles(&mesh.indices, &face);
-            let t = &mesh.positions;
-            [g.vec3s(t, &a), g.vec3s(t, &b), g.vec3s(t, &c)]
+            // The geometry's own copy of the corners, mesh.corners(face) for each primitive
+            // (scene.rs builds it so): nine floats in a row per lane, not three indices and
+            // then three vertices from elsewhere in memory.
+            g.corners(scene.geometry.triangles(), &prim)
         };
         let (n, all_normals) = if !mesh.has_normals() {
             ([V3::splat(DVec3::ZERO); 3], false)
