@@ -93,15 +93,27 @@ impl CameraRays {
         )
     }
 
-    /// Ray `i` as a struct.
+    /// Ray `i` as a struct. Built in registers: assembled in an array at the varying fields'
+    /// (dynamic) offsets, it was stored field by field and reloaded as vectors at once, which
+    /// store forwarding cannot serve (the shadows cross-check scene, which writes out every
+    /// camera ray, took 1.25x as long).
     #[inline(always)]
     pub fn ray(&self, i: usize) -> Ray {
         assert!(i < self.len);
-        let mut f = self.shared;
-        for j in 0..3 {
-            f[self.first + j] = self.wide[j][i];
+        let w = &self.wide;
+        let varying = DVec3::new(w[0][i], w[1][i], w[2][i]);
+        let s = &self.shared;
+        if self.first == 3 {
+            Ray::new(DVec3::new(s[0], s[1], s[2]), varying)
+        } else {
+            Ray::new(varying, DVec3::new(s[3], s[4], s[5]))
         }
-        Ray::new(DVec3::new(f[0], f[1], f[2]), DVec3::new(f[3], f[4], f[5]))
+    }
+
+    /// Every ray as a struct, into `out` (cleared first).
+    pub fn write_structs(&self, out: &mut Vec<Ray>) {
+        out.clear();
+        out.extend((0..self.len).map(|i| self.ray(i)));
     }
 
     /// Ray `i`'s direction in f32 (its lanes).

@@ -133,11 +133,18 @@ impl Geometry {
             return;
         }
         let first = self.triangles.len() as u32;
-        for (i, (&a, best)) in after.iter().zip(hits.iter_mut()).enumerate() {
-            let ray = rays.get(i);
+        rays.with_structs(0..rays.len(), |start, rays| {
+            let r = start..start + rays.len();
+            self.analytic_batch(first, rays, &after[r.clone()], &mut hits[r]);
+        });
+    }
+
+    /// The analytic part of [`Geometry::intersect_rays`].
+    fn analytic_batch(&self, first: u32, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
+        for ((ray, &a), best) in rays.iter().zip(after).zip(hits.iter_mut()) {
             for (j, shape) in self.analytic.iter().enumerate() {
                 let prim = first + j as u32;
-                match shape.intersect(&ray, prim, a) {
+                match shape.intersect(ray, prim, a) {
                     Some(t) if t < best.t => {
                         *best = Hit {
                             t,

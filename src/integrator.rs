@@ -118,6 +118,9 @@ pub struct Tracer {
     blocked: Vec<bool>,
     /// The rays that went on after the first layer: their results come from their paths.
     went_on: Vec<u32>,
+    /// A batch of camera rays written out as structs, for the scenes that read rays one at
+    /// a time (see [`Tracer::trace_batch`]).
+    camera_structs: Vec<Ray>,
 }
 
 /// Traces `rays` and writes each one's premultiplied RGBA to `out` (a one-off [`Tracer`]).
@@ -159,6 +162,16 @@ impl Tracer {
         if !fast_first {
             out.fill(miss);
         }
+        // Every other scene reads its rays one at a time (scalar surfaces, analytic shapes):
+        // camera rays are written out as structs once, here, and read in place.
+        let mut structs = std::mem::take(&mut self.camera_structs);
+        let rays = match rays {
+            Rays::Camera(c) if !fast_first => {
+                c.write_structs(&mut structs);
+                Rays::Structs(&structs)
+            }
+            rays => rays,
+        };
         if layered {
             self.paths[..n].fill(Path::START);
         }
@@ -245,7 +258,7 @@ impl Tracer {
                         self.lane_hits.push((i, j as u32));
                         continue;
                     }
-                    let s = surface(scene, &rays.get(i as usize), &hit);
+                    let s = rays.with_ray(i as usize, |ray| surface(scene, ray, &hit));
                     let mut to = sink!();
                     // Culled back faces are passed through.
                     if settings.back_faces == BackFaces::Cull && !s.front {
@@ -300,6 +313,7 @@ impl Tracer {
         for &i in &self.went_on {
             out[i as usize] = self.paths[i as usize].resolve(settings);
         }
+        self.camera_structs = structs;
     }
 
     /// Shadow factor of every (pending surface, light) pair into `self.visibility`,

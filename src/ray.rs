@@ -118,6 +118,15 @@ impl Rays<'_> {
         }
     }
 
+    /// `f` of ray `i`, read in place where it is a struct (no copy).
+    #[inline(always)]
+    pub fn with_ray<R>(&self, i: usize, f: impl FnOnce(&Ray) -> R) -> R {
+        match self {
+            Rays::Structs(r) => f(&r[i]),
+            Rays::Camera(c) => f(&c.ray(i)),
+        }
+    }
+
     /// `f` of rays `range` as structs (camera rays written out on the stack, in runs of 16).
     pub fn with_structs(&self, range: Range<usize>, mut f: impl FnMut(usize, &[Ray])) {
         match self {
