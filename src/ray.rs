@@ -89,6 +89,9 @@ impl Hit {
     }
 }
 
+/// Camera rays [`Rays::with_structs`] writes out at a time: one packet's, on the stack.
+const STRUCT_RUN: usize = 16;
+
 /// A batch of rays, as the integrator and the accelerator take it: `Ray` structs, or camera
 /// rays in lanes as `raygen.rs` makes them (their fields are the structs' fields, bit for bit).
 #[derive(Clone, Copy, Debug)]
@@ -132,9 +135,9 @@ impl Rays<'_> {
         match self {
             Rays::Structs(r) => f(range.start, &r[range]),
             Rays::Camera(c) => {
-                for start in range.clone().step_by(16) {
-                    let end = (start + 16).min(range.end);
-                    let rays: smallvec::SmallVec<[Ray; 16]> =
+                for start in range.clone().step_by(STRUCT_RUN) {
+                    let end = (start + STRUCT_RUN).min(range.end);
+                    let rays: smallvec::SmallVec<[Ray; STRUCT_RUN]> =
                         (start..end).map(|i| c.ray(i)).collect();
                     f(start, &rays);
                 }
