@@ -32,6 +32,13 @@ pub struct CameraRays {
     shared_f32: [f32; 6],
 }
 
+/// Which of the varying fields field `k` (origin 0, 1, 2, direction 3, 4, 5) is, when fields
+/// `first..first + 3` vary; None for a shared field.
+#[inline(always)]
+pub fn varying_field(first: usize, k: usize) -> Option<usize> {
+    k.checked_sub(first).filter(|&j| j < 3)
+}
+
 /// The f32 lanes of [`CameraRays::PAD`] consecutive rays (see [`CameraRays::lanes`]).
 pub struct PacketLanes<'a> {
     pub first: usize,

@@ -10,7 +10,7 @@
 //! load). In a profile of the 64-spp fill render most of `refine_avx512`'s time sat on those
 //! reloads; a gather puts the sixteen values straight into a register.
 
-use crate::camera_rays::WideFields;
+use crate::camera_rays::{WideFields, varying_field};
 use crate::ray::{Hit, Ray};
 use crate::wide::{F, N, V3};
 use glam::Vec3;
@@ -33,9 +33,9 @@ pub(crate) trait Gather: Copy {
         // A loop, not `array::map`: a closure would not get the entry point's features.
         let mut f = [F::splat(0.0); 6];
         for (k, f) in f.iter_mut().enumerate() {
-            *f = match k.checked_sub(rays.first) {
-                Some(j) if j < 3 => self.doubles(rays.varying[j], i),
-                _ => F::splat(rays.shared[k]),
+            *f = match varying_field(rays.first, k) {
+                Some(j) => self.doubles(rays.varying[j], i),
+                None => F::splat(rays.shared[k]),
             };
         }
         let [ox, oy, oz, dx, dy, dz] = f;

@@ -49,7 +49,7 @@ use lanes::{Avx2x8, Avx512x16};
 use lanes::{Lanes, MAX_LANES, Mask, Portable8};
 
 use crate::bvh::{Bvh, FAR_SCALE, UPPER_SCALE, lower_bound, upper_bound};
-use crate::camera_rays::{CameraRays, PacketLanes};
+use crate::camera_rays::{CameraRays, PacketLanes, varying_field};
 use crate::isa::Isa;
 use crate::ray::{Hit, HitKey, NO_PRIM, Ray, Rays};
 use crate::triangle::{self, TriRay};
@@ -973,9 +973,9 @@ thread_local! {
 fn camera_lanes<V: Lanes>(l: &PacketLanes) -> [V; 6] {
     let mut f = [V::splat(0.0); 6];
     for (k, f) in f.iter_mut().enumerate() {
-        *f = match k.checked_sub(l.first) {
-            Some(j) if j < 3 => V::load(l.varying[j]),
-            _ => V::splat(l.shared[k]),
+        *f = match varying_field(l.first, k) {
+            Some(j) => V::load(l.varying[j]),
+            None => V::splat(l.shared[k]),
         };
     }
     f
