@@ -20,7 +20,17 @@ of its decoded pixels.
 --check renders everything into a temporary directory and compares pixel by pixel with the
 committed images; it fails (exit 1) naming every image that drifted and how many pixels did,
 and also when the manifest is stale (a scene, shader or render.py changed since the refs were
-made, or the list of entries changed).
+made, or the list of entries changed). llvmpipe compiles its shaders for the CPU it runs on
+(the manifest records which CPU made the references: tests/bridge/host_cpu.py), so:
+
+- portable (default, any x86-64 CPU): the shaders' float32 arithmetic may round differently
+  (FMA contraction, vector width, rsqrt refinement), a few ulps, which moves an 8-bit value by
+  one level only where the exact value lies within that of a rounding boundary: every pixel
+  whose ids agree must be within COLOUR_LEVELS_PORTABLE level. A vertex transformed a rounding
+  apart can land on the other side of a pixel centre (llvmpipe rasterises the snapped window
+  coordinates exactly, in fixed point): at most COVERAGE_FLIPS_ALLOWED of the pixels may have
+  other ids (and then any colour).
+- strict (--strict, on the kind of CPU that made the references): every pixel identical.
 """
 
 import argparse
@@ -37,6 +47,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "bridge"))
+import host_cpu  # noqa: E402
 import render  # noqa: E402
 
 SCENES = os.path.join(HERE, "scenes")
@@ -52,6 +64,12 @@ VARIANTS = {
               {"shading": "flat"}],
 }
 OVERRIDABLE = ("shading", "clamp")
+# Portable --check (module doc): the largest colour difference, in 8-bit levels, of a pixel
+# whose ids agree: a few float32 ulps cross at most one rounding boundary of the 8-bit value.
+COLOUR_LEVELS_PORTABLE = 1
+# Portable --check: the fraction of pixels whose ids may differ (coverage within a rounding of
+# a pixel centre); 1e-3 is 16 pixels of a 128 x 128 image. On the CPUs tried none did.
+COVERAGE_FLIPS_ALLOWED = 1e-3
 SHADERS = {"gouraud": ("gouraud.vert", "gouraud.frag"), "phong": ("phong.vert", "phong.frag"),
            "flat": ("flat.vert", "flat.frag")}
 IDS_SHADERS = ("ids.vert", "ids.frag")
@@ -193,6 +211,7 @@ def manifest_for(entries, gl, exe):
         "refshade": version.stdout.strip(),
         "render_py_sha256": sha256_file(os.path.join(HERE, "render.py")),
         "shader_files": {f: sha256_file(os.path.join(render.SHADER_DIR, f)) for f in files},
+        "cpu": host_cpu.identity(),
         "variant_rule": "the scene text with one line `key = \"value\"` per render_overrides "
                         "pair (in order) inserted right after its `[render]` line",
         "entries": entries,
@@ -204,8 +223,31 @@ def read_rgba(path):
     return img
 
 
-def check(entries, renderer, exe):
+def compare(a, b, ids_a, ids_b, strict):
+    """(failure or None, note) of a fresh image b against the committed a (both H x W x 4
+    uint8), with their ids images, under the strict or the portable rule (module doc)."""
+    d = np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2)
+    changed = d != 0
+    n = int(changed.sum())
+    if n == 0:
+        return None, "identical"
+    ys, xs = np.nonzero(changed)
+    where = (f"largest difference {int(d.max())} levels, first at pixel ({xs[0]}, {ys[0]}): "
+             f"committed {a[ys[0], xs[0]].tolist()}, fresh {b[ys[0], xs[0]].tolist()}")
+    if strict:
+        return f"{n} of {changed.size} pixels drifted, {where}", None
+    flipped = np.any(ids_a != ids_b, axis=2)
+    over = (d > COLOUR_LEVELS_PORTABLE) & ~flipped
+    if over.any() or flipped.sum() > COVERAGE_FLIPS_ALLOWED * flipped.size:
+        return (f"{int(over.sum())} pixels with the same ids differ by more than "
+                f"{COLOUR_LEVELS_PORTABLE} level and {int(flipped.sum())} pixels have other ids "
+                f"(allowed: {int(COVERAGE_FLIPS_ALLOWED * flipped.size)}); {where}"), None
+    return None, f"{n} pixels within {COLOUR_LEVELS_PORTABLE} level, {int(flipped.sum())} other ids"
+
+
+def check(entries, renderer, exe, strict=False):
     problems, notes = [], []
+    mode = "strict" if strict else "portable"
     mpath = os.path.join(REFS, MANIFEST)
     if not os.path.exists(mpath):
         print(f"make_refs --check: {rel(mpath)} is missing: run bash tests/opengl/make_refs.sh",
@@ -213,6 +255,16 @@ def check(entries, renderer, exe):
         return 1
     with open(mpath) as f:
         old = json.load(f)
+    here, maker = host_cpu.identity(), old.get("cpu", {})
+    same_cpu = host_cpu.same_kind(maker, here)
+    print(f"make_refs --check: references made on {host_cpu.describe(maker)}; this machine: "
+          f"{host_cpu.describe(here)} ({'the same kind' if same_cpu else 'another kind'}; "
+          f"{mode} comparison)", file=sys.stderr)
+    if strict and not same_cpu:
+        print("make_refs --check: FAIL: --strict compares pixel for pixel only on the kind of "
+              "CPU that made the references; use the portable check (no --strict) or remake "
+              "them here (bash tests/opengl/make_refs.sh)", file=sys.stderr)
+        return 1
     old_by_name = {e["name"]: e for e in old["entries"]}
     want = [n for n, _, _ in entries]
     if sorted(old_by_name) != sorted(want):
@@ -227,6 +279,7 @@ def check(entries, renderer, exe):
         if old["gl"].get(k) != renderer.gl.info.get(k):
             notes.append(f"{k}: references made with {old['gl'].get(k)!r}, this machine has "
                          f"{renderer.gl.info.get(k)!r}")
+    drifted = 0
     with tempfile.TemporaryDirectory(prefix="refshade-refs-check-") as out:
         fresh = render_all(out, entries, renderer, exe, quiet=True)
         for e in fresh:
@@ -238,52 +291,66 @@ def check(entries, renderer, exe):
             if o["render_overrides"] != e["render_overrides"]:
                 problems.append(f"{e['name']}: overrides {o['render_overrides']} in the manifest, "
                                 f"{e['render_overrides']} now")
-            for kind, key in (("image", "image"), ("ids image", "ids")):
+            images = {}
+            for key in ("image", "ids"):
                 committed = os.path.join(ROOT, o[key])
-                new = os.path.join(out, os.path.basename(o[key]))
                 if not os.path.exists(committed):
                     problems.append(f"{o[key]} is missing")
                     continue
-                a, b = read_rgba(committed), read_rgba(new)
-                if a.shape != b.shape:
-                    problems.append(f"{o[key]}: size {a.shape} committed, {b.shape} fresh")
-                    continue
-                d = np.abs(a.astype(np.int16) - b.astype(np.int16))
-                bad = np.any(d != 0, axis=2)
-                n = int(bad.sum())
-                if n:
-                    ys, xs = np.nonzero(bad)
-                    problems.append(
-                        f"{o[key]} ({kind}): {n} of {bad.size} pixels drifted, largest "
-                        f"difference {int(d.max())} levels, first at pixel ({xs[0]}, {ys[0]}): "
-                        f"committed {a[ys[0], xs[0]].tolist()}, fresh {b[ys[0], xs[0]].tolist()}")
-                elif hashlib.sha256(a.tobytes()).hexdigest() != \
-                        o[key + "_pixels_sha256"]:
+                a = read_rgba(committed)
+                if hashlib.sha256(a.tobytes()).hexdigest() != o[key + "_pixels_sha256"]:
                     problems.append(f"{o[key]}: pixels do not match the manifest's checksum")
+                images[key] = (a, read_rgba(os.path.join(out, os.path.basename(o[key]))))
+            if len(images) < 2:
+                continue
+            (a, b), (ia, ib) = images["image"], images["ids"]
+            if a.shape != b.shape or ia.shape != ib.shape:
+                problems.append(f"{o['image']}: size {a.shape} committed, {b.shape} fresh")
+                continue
+            for kind, key, pair in (("image", "image", (a, b)), ("ids image", "ids", (ia, ib))):
+                if kind == "ids image" and not strict:
+                    continue  # the portable rule judges the ids with the colour image
+                failure, note = compare(*pair, ia, ib, strict)
+                if failure:
+                    drifted += 1
+                    problems.append(f"{o[key]} ({kind}): {failure}")
+                elif note != "identical":
+                    notes.append(f"{o[key]}: {note}")
     for n in notes:
         print(f"make_refs --check: note: {n}", file=sys.stderr)
     if problems:
         for p in problems:
             print(f"make_refs --check: FAIL: {p}", file=sys.stderr)
-        print(f"make_refs --check: {len(problems)} problem(s); if the change is intended, "
-              f"regenerate with `bash tests/opengl/make_refs.sh` and commit tests/opengl/refs/",
-              file=sys.stderr)
+        print(f"make_refs --check: {len(problems)} problem(s).", file=sys.stderr)
+        if drifted:
+            print("make_refs --check: images beyond the " + mode + " rule most likely mean that "
+                  "render.py, the shaders or Mesa render these scenes differently from when the "
+                  "references were made (git log -- tests/opengl; the GL notes above); if the "
+                  "change is intended, regenerate with `bash tests/opengl/make_refs.sh` and "
+                  "commit tests/opengl/refs/" + ("" if strict or same_cpu else
+                  "; otherwise this CPU's llvmpipe code rounds differently from the references' "
+                  "CPU by more than the portable rule allows"), file=sys.stderr)
         return 1
     print(f"make_refs --check: OK: {len(fresh)} images and their ids images match the "
-          f"committed references pixel for pixel", file=sys.stderr)
+          f"committed references ({mode} comparison)", file=sys.stderr)
     return 0
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--check", action="store_true",
-                    help="re-render into a temp dir and fail if any image differs")
+                    help="re-render into a temp dir and fail if any image differs beyond the "
+                         "portable rule")
+    ap.add_argument("--strict", action="store_true",
+                    help="with --check: every pixel identical (on the references' kind of CPU)")
     args = ap.parse_args(argv)
+    if args.strict and not args.check:
+        ap.error("--strict needs --check")
     exe = refshade_binary()
     entries = plan()
     renderer = render.Renderer()
     if args.check:
-        return check(entries, renderer, exe)
+        return check(entries, renderer, exe, strict=args.strict)
     os.makedirs(REFS, exist_ok=True)
     for fn in os.listdir(REFS):
         if fn.endswith(".png") or fn == MANIFEST:
