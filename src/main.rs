@@ -129,7 +129,7 @@ struct RenderArgs {
     /// Print everything about the ray through pixel X,Y instead of rendering.
     #[arg(long, value_name = "X,Y")]
     debug_pixel: Option<String>,
-    /// No progress bar and no summary.
+    /// No progress bar and no summary (warnings and errors are still printed).
     #[arg(long)]
     quiet: bool,
 }

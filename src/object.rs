@@ -75,6 +75,8 @@ pub struct ObjectSource {
     /// Meshes in object space with their MTL materials (one part for built-in shapes).
     pub parts: Vec<obj::ObjPart>,
     pub shading: Option<ShadingMode>,
+    /// What the user should know about ignored input (OBJ statements), each naming its file.
+    pub warnings: Vec<String>,
 }
 
 /// Reads an `[[objects]]` entry: validates its keys and builds its mesh in object space.
@@ -150,9 +152,31 @@ pub fn load_object(
         })
         .map_err(|e| ctx.err(&key("tessellation"), e))
     };
+    let mut warnings = Vec::new();
     let mut parts = match shape {
         ShapeKind::Sphere | ShapeKind::Plane | ShapeKind::Disk => Vec::new(),
-        ShapeKind::Mesh => obj::load(&scene_dir.join(f.mesh.as_deref().unwrap_or_default()))?,
+        ShapeKind::Mesh => {
+            let name = f.mesh.as_deref().unwrap_or_default();
+            let file = scene_dir.join(name);
+            let text = std::fs::read_to_string(&file).map_err(|e| {
+                ctx.err(
+                    &key("mesh"),
+                    format!(
+                        "\"{name}\": cannot read the OBJ file {}: {e}",
+                        file.display()
+                    ),
+                )
+            })?;
+            let scanned = obj::scan(&file, text)?;
+            warnings.extend(
+                scanned
+                    .scan
+                    .warnings
+                    .iter()
+                    .map(|w| format!("{}: {w}", file.display())),
+            );
+            scanned.load()?
+        }
         ShapeKind::TessSphere => built(shapes::tess_sphere(n))?,
         ShapeKind::Cylinder => built(shapes::cylinder(n, f.capped.unwrap_or(true)))?,
         ShapeKind::Box => built(shapes::box_shape(n))?,
@@ -169,6 +193,7 @@ pub fn load_object(
         transform,
         parts,
         shading,
+        warnings,
     })
 }
 

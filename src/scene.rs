@@ -208,7 +208,8 @@ fn resolve(file: SceneFile, path: &Path, quality: BuildQuality) -> Result<Scene>
     let mut analytic_object = Vec::new();
     let mut warnings = Vec::new();
     for (i, f) in file.objects.iter().enumerate() {
-        let src = object::load_object(f, i, dir, ctx, weighting, crease)?;
+        let mut src = object::load_object(f, i, dir, ctx, weighting, crease)?;
+        warnings.append(&mut src.warnings);
         let name = f.name.clone().unwrap_or_else(|| format!("object{i}"));
         if names.insert(name.clone(), src.transform).is_some() {
             return Err(ctx.err(

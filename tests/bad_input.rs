@@ -133,8 +133,16 @@ fn degenerate_view_and_up_vectors_are_rejected() {
 
 #[test]
 fn missing_files_are_named() {
-    let e = fails("[[objects]]\nshape = \"mesh\"\nmesh = \"nope.obj\"\n", &[]);
-    assert!(e.contains("nope.obj") && e.contains("cannot read"), "{e}");
+    let e = fails(
+        "[[objects]]\nshape = \"sphere\"\n[[objects]]\nshape = \"mesh\"\nmesh = \"nope.obj\"\n",
+        &[],
+    );
+    assert!(
+        e.contains("scene.toml: objects[1].mesh")
+            && e.contains("nope.obj")
+            && e.contains("cannot read"),
+        "names the scene file, the key and the OBJ file: {e}"
+    );
     // A scene file that does not exist.
     let o = Command::new(env!("CARGO_BIN_EXE_refshade"))
         .args([
@@ -163,6 +171,48 @@ fn mesh_with_out_of_range_index_names_the_line() {
     let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\n\nf 1 2 3\nf 1 2 7\n";
     let e = fails(MESH_SCENE, &[("m.obj", obj)]);
     assert!(e.contains("line 6") && e.contains("\"7\""), "{e}");
+}
+
+#[test]
+fn malformed_faces_name_the_line_and_what_is_allowed() {
+    let v = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+    for (face, says) in [
+        ("f a b c", "not an integer"),
+        ("f 1 2", "f takes 3 or more vertices"),
+        ("f 0 1 2", "OBJ indices start at 1"),
+        ("f 1 2 4", "out of range"),
+    ] {
+        let e = fails(MESH_SCENE, &[("m.obj", &format!("{v}f 1 2 3\n{face}\n"))]);
+        assert!(
+            e.contains("m.obj: line 5:") && e.contains(says),
+            "{face}: {e}"
+        );
+    }
+}
+
+#[test]
+fn statements_obj_does_not_define_are_warned_about_and_the_render_proceeds() {
+    let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nthis is garbage\ns off\nf 1 2 3\nxyzzy 1 2\n";
+    let dir = setup(MESH_SCENE, &[("m.obj", obj)]);
+    let out = dir.join("out.png");
+    // --quiet silences the progress bar and the summary, not warnings (README).
+    let o = Command::new(env!("CARGO_BIN_EXE_refshade"))
+        .args(["render", "--quiet", "--width", "8", "--height", "8"])
+        .arg(dir.join("scene.toml"))
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(out.exists(), "the render proceeds");
+    for line in ["m.obj: line 4: \"this\"", "m.obj: line 7: \"xyzzy\""] {
+        assert!(err.contains(line), "no warning {line}: {err}");
+    }
+    assert!(
+        err.contains("m.obj: line 5: s statements are ignored"),
+        "an OBJ statement refshade does not use: {err}"
+    );
 }
 
 #[test]
