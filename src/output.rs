@@ -109,15 +109,49 @@ fn temp_path(path: &Path) -> PathBuf {
 }
 
 fn write_png(image: &Image, path: &Path, enc: Encoding8) -> std::result::Result<(), String> {
-    image::save_buffer_with_format(
-        path,
-        &rgba8(image, enc),
-        image.width,
-        image.height,
-        image::ColorType::Rgba8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| e.to_string())
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), image.width, image.height);
+    encoder.set_color(png::ColorType::Rgba);
+    encoder.set_depth(png::BitDepth::Eight);
+    // PNG 3rd edition 11.3.2.5: an sRGB image carries sRGB, and beside it the gAMA and cHRM
+    // values that stand for sRGB, for decoders that know only those. The linear values keep
+    // sRGB's primaries (they are the same colours before encoding) with a gamma of 1.
+    encoder.set_source_chromaticities(srgb_chromaticities());
+    match enc {
+        Encoding8::Srgb => {
+            encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+            encoder.set_source_gamma(png::ScaledFloat::from_scaled(PNG_GAMMA_SRGB));
+        }
+        Encoding8::Linear => {
+            encoder.set_source_gamma(png::ScaledFloat::from_scaled(PNG_GAMMA_LINEAR));
+        }
+    }
+    let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
+    writer
+        .write_image_data(&rgba8(image, enc))
+        .map_err(|e| e.to_string())?;
+    writer.finish().map_err(|e| e.to_string())
+}
+
+/// gAMA of an sRGB image: 1/2.2 times 100000, rounded (PNG 3rd edition 11.3.2.5).
+pub const PNG_GAMMA_SRGB: u32 = 45455;
+/// gAMA of linear values: 1.0 times 100000.
+pub const PNG_GAMMA_LINEAR: u32 = 100_000;
+
+/// cHRM of sRGB (ITU-R BT.709 primaries, D65 white) times 100000 (PNG 3rd edition 11.3.2.5).
+fn srgb_chromaticities() -> png::SourceChromaticities {
+    let xy = |x, y| {
+        (
+            png::ScaledFloat::from_scaled(x),
+            png::ScaledFloat::from_scaled(y),
+        )
+    };
+    png::SourceChromaticities {
+        white: xy(31270, 32900),
+        red: xy(64000, 33000),
+        green: xy(30000, 60000),
+        blue: xy(15000, 6000),
+    }
 }
 
 fn write_exr(image: &Image, path: &Path) -> std::result::Result<(), String> {

@@ -157,6 +157,71 @@ fn png_output_and_summary() {
     assert_eq!(o.status.code(), Some(2));
 }
 
+/// The chunks of a PNG file before its image data, as (type, data), read by walking the
+/// length-type-data-CRC records after the signature (PNG 3rd edition 5.3).
+fn png_chunks_before_idat(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG signature");
+    let mut chunks = Vec::new();
+    let mut at = 8;
+    while at + 8 <= bytes.len() {
+        let len = u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+        let kind = String::from_utf8_lossy(&bytes[at + 4..at + 8]).into_owned();
+        if kind == "IDAT" {
+            return chunks;
+        }
+        chunks.push((kind, bytes[at + 8..at + 8 + len].to_vec()));
+        at += 12 + len;
+    }
+    panic!("no IDAT chunk");
+}
+
+#[test]
+fn png_says_whether_its_values_are_srgb_or_linear() {
+    let chunks = |linear: bool| {
+        let out = tmp(&format!("colour-space-{linear}.png"));
+        let mut args = vec![
+            "render",
+            "scenes/default.toml",
+            "-o",
+            out.to_str().unwrap(),
+            "--width",
+            "8",
+            "--height",
+            "8",
+            "--quiet",
+        ];
+        if linear {
+            args.push("--linear-png");
+        }
+        let o = refshade(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        png_chunks_before_idat(&std::fs::read(&out).unwrap())
+    };
+    let find = |c: &[(String, Vec<u8>)], kind: &str| {
+        c.iter().find(|(k, _)| k == kind).map(|(_, d)| d.clone())
+    };
+    let be = |d: &[u8]| -> Vec<u32> {
+        d.chunks_exact(4)
+            .map(|w| u32::from_be_bytes(w.try_into().unwrap()))
+            .collect()
+    };
+    // PNG 3rd edition 11.3.2.5: beside sRGB, gAMA 1/2.2 and cHRM of BT.709 primaries, D65.
+    let srgb_chrm = [31270, 32900, 64000, 33000, 30000, 60000, 15000, 6000];
+    let srgb = chunks(false);
+    let intent = find(&srgb, "sRGB").expect("an sRGB chunk");
+    assert!(
+        intent == [0] || intent == [1],
+        "perceptual or relative colorimetric intent: {intent:?}"
+    );
+    assert_eq!(be(&find(&srgb, "gAMA").expect("a gAMA chunk")), [45455]);
+    assert_eq!(be(&find(&srgb, "cHRM").expect("a cHRM chunk")), srgb_chrm);
+
+    let linear = chunks(true);
+    assert_eq!(find(&linear, "sRGB"), None, "linear values are not sRGB");
+    assert_eq!(be(&find(&linear, "gAMA").expect("a gAMA chunk")), [100_000]);
+    assert_eq!(be(&find(&linear, "cHRM").expect("a cHRM chunk")), srgb_chrm);
+}
+
 #[test]
 fn bvh_preset_changes_no_pixel_and_a_bad_one_is_named() {
     // The answer of every query is defined by the triangle test alone (src/bvh.rs), so the
