@@ -308,6 +308,11 @@ fn render_tile(scene: &Scene, t: &Tile, buffers: &mut TileBuffers) -> TileResult
 
 /// The extra layers, from one ray through each pixel centre and its first visible surface
 /// (culled back faces skipped). Misses: depth +inf, normals and uv 0, ids u32::MAX.
+///
+/// Channel names follow the conventions compositing tools read: OpenEXR's standard `Z` (depth)
+/// and `id` (an object identifier) channel names, in Nuke's `depth` layer for Z; `N` and `Ng`
+/// for the shading and geometric normals as RenderMan and Arnold name them; `uv.U`, `uv.V` as
+/// Mitsuba 3's uv AOV writes them. scenes/README.md documents each layer.
 fn layers(scene: &Scene) -> Vec<LayerData> {
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
@@ -355,7 +360,7 @@ fn layers(scene: &Scene) -> Vec<LayerData> {
                 channels: xyz(&|s| s.ng),
             },
             Layer::ShadingNormal => LayerData {
-                name: "Ns",
+                name: "N",
                 channels: xyz(&|s| s.ns),
             },
             Layer::Uv => LayerData {

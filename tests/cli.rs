@@ -63,31 +63,61 @@ fn exr_carries_rgba_and_the_requested_layers() {
         (20, 12),
         "--width overrides the file"
     );
-    // The centre pixel sees the unit sphere from z = 5 at depth 4 (eye-space depth = t).
-    let meta = exr::meta::MetaData::read_from_file(&out, false).unwrap();
-    let names: Vec<String> = meta.headers[0]
-        .channels
-        .list
-        .iter()
-        .map(|c| c.name.to_string())
+    // The names, types and miss values written are those scenes/README.md documents: its
+    // layer table's rows give each layer's channels in backquotes and the value at a miss.
+    let doc = std::fs::read_to_string("scenes/README.md").unwrap();
+    let rows: Vec<Vec<&str>> = doc
+        .lines()
+        .skip_while(|l| !l.starts_with("| layer | channels |"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.split('|').map(str::trim).collect())
         .collect();
-    for ch in [
-        "A",
-        "B",
-        "G",
-        "R",
-        "depth.Z",
-        "Ng.X",
-        "Ns.Z",
-        "uv.U",
-        "object_id.id",
-        "triangle_id.id",
-    ] {
-        assert!(
-            names.iter().any(|n| n == ch),
-            "missing channel {ch}: {names:?}"
-        );
+    assert_eq!(rows.len(), 6, "one row per layer");
+    let quoted = |cell: &str| -> Vec<String> {
+        cell.split('`')
+            .skip(1)
+            .step_by(2)
+            .map(str::to_string)
+            .collect()
+    };
+    let read = exr::prelude::read_all_flat_layers_from_file(&out).unwrap();
+    let written = &read.layer_data[0].channel_data.list;
+    let mut documented: Vec<String> = ["A", "B", "G", "R"].map(String::from).to_vec();
+    // The corner pixel (0, 0) sees nothing: the unit sphere from z = 5 fills the middle.
+    let corner = 0;
+    for row in &rows {
+        let (kind, miss) = (row[3], row[5]);
+        for name in quoted(row[2]) {
+            let ch = written
+                .iter()
+                .find(|c| c.name.to_string() == name)
+                .unwrap_or_else(|| panic!("documented channel {name} not written"));
+            match (&ch.sample_data, kind) {
+                (exr::prelude::FlatSamples::F32(v), "float32") => {
+                    let want = if miss.starts_with("+inf") {
+                        f32::INFINITY
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(v[corner], want, "{name} at a miss");
+                }
+                (exr::prelude::FlatSamples::U32(v), "uint32") => {
+                    assert!(miss.starts_with(&u32::MAX.to_string()), "{miss}");
+                    assert_eq!(v[corner], u32::MAX, "{name} at a miss");
+                }
+                _ => panic!("{name} is not the documented {kind}"),
+            }
+            documented.push(name);
+        }
     }
+    let mut names: Vec<String> = written.iter().map(|c| c.name.to_string()).collect();
+    names.sort();
+    documented.sort();
+    assert_eq!(
+        names, documented,
+        "the channels written are the documented ones"
+    );
     let centre = img.get(10, 6);
     assert_eq!(centre[3], 1.0);
 }
