@@ -40,6 +40,20 @@ impl Image {
         }
     }
 
+    /// [`Image::new`], with an error instead of an abort when the memory cannot be had.
+    pub fn try_new(width: u32, height: u32) -> Result<Image, String> {
+        Ok(Image {
+            width,
+            height,
+            pixels: crate::memory::try_vec(
+                width as usize * height as usize,
+                [0.0; 4],
+                "the image's pixels",
+            )?,
+            layers: Vec::new(),
+        })
+    }
+
     pub fn get(&self, x: u32, y: u32) -> [f32; 4] {
         self.pixels[(y * self.width + x) as usize]
     }

@@ -33,7 +33,8 @@
 //! ```
 //! `render.rs` runs the loop in parallel tiles, `bench.rs` times fixed scenes end to end, `export.rs` writes the resolved scene for the
 //! Mitsuba and OpenGL cross-checks, `debug_pixel.rs` explains one pixel, `isa.rs` detects the
-//! instruction sets the lane kernels run on.
+//! instruction sets the lane kernels run on, `memory.rs` refuses meshes and images that cannot
+//! fit in the memory left.
 //!
 //! ## Conventions
 //! - World space is right-handed; the camera's eye space is OpenGL's (looks down -z, +y up).
@@ -61,6 +62,7 @@ pub mod isa;
 pub mod light;
 pub mod lighting;
 pub mod material;
+pub mod memory;
 pub mod mesh;
 pub mod normals;
 pub mod obj;

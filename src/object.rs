@@ -10,11 +10,11 @@ use crate::analytic::AnalyticKind;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::normals::{NormalWeighting, compute_vertex_normals};
-use crate::obj;
 use crate::scene_file::ObjectFile;
 use crate::shading::ShadingMode;
 use crate::transform::Transform;
 use crate::validate::Ctx;
+use crate::{memory, obj};
 use crate::{shapes, teapot};
 use glam::{DVec3, Vec3};
 use std::path::Path;
@@ -65,7 +65,8 @@ pub const WEIGHTING_NAMES: [(&str, NormalWeighting); 3] = [
 
 /// Default tessellation level of the built-in meshes.
 pub const DEFAULT_TESSELLATION: u32 = 16;
-/// Largest tessellation level: a teapot at 1024 is 64 M triangles, beyond this machine's memory.
+/// Largest tessellation level: a teapot at 1024 is 64 M triangles; a level whose mesh does not
+/// fit in the memory left is refused below it (see [`triangle_count`]).
 pub const MAX_TESSELLATION: u32 = 1024;
 
 /// The parsed geometry of one scene object, in object space, before it joins the scene.
@@ -141,6 +142,14 @@ pub fn load_object(
             "an OBJ file is given exactly when shape = \"mesh\"",
         ));
     }
+    if let Some(triangles) = triangle_count(shape, n, f.capped.unwrap_or(true)) {
+        memory::check(triangles * memory::BYTES_PER_TRIANGLE).map_err(|e| {
+            ctx.err(
+                &key("tessellation"),
+                format!("{n}: the {shape_name} at this level has {triangles} triangles, which {e}"),
+            )
+        })?;
+    }
     let built = |m: std::result::Result<Mesh, String>| {
         m.map(|mesh| {
             vec![obj::ObjPart {
@@ -168,6 +177,13 @@ pub fn load_object(
                 )
             })?;
             let scanned = obj::scan(&file, text)?;
+            let triangles = scanned.scan.triangles;
+            memory::check(triangles * memory::BYTES_PER_TRIANGLE).map_err(|e| {
+                ctx.err(
+                    &key("mesh"),
+                    format!("\"{name}\" has {triangles} triangles, which {e}"),
+                )
+            })?;
             warnings.extend(
                 scanned
                     .scan
@@ -194,6 +210,28 @@ pub fn load_object(
         parts,
         shading,
         warnings,
+    })
+}
+
+/// Triangles of a tessellated shape at level `n` (see src/shapes.rs and src/teapot.rs), known
+/// before it is built so that a level whose mesh cannot fit is refused; None for other shapes.
+/// The teapot's is an upper bound: the triangles of its collapsed patch rows (the poles of lid
+/// and bottom) are dropped after welding.
+pub fn triangle_count(shape: ShapeKind, n: u32, capped: bool) -> Option<u64> {
+    let n = n as u64;
+    Some(match shape {
+        // Two polar fans of 2n triangles and n - 2 bands of 2n quads.
+        ShapeKind::TessSphere => 4 * n * n - 4 * n,
+        // n stacks of 2n quads; each cap a fan of 2n and n - 1 rings of 2n quads.
+        ShapeKind::Cylinder if capped => 4 * n * n + 2 * (4 * n * n - 2 * n),
+        ShapeKind::Cylinder => 4 * n * n,
+        // Six faces of n x n quads.
+        ShapeKind::Box => 12 * n * n,
+        // 2n x n quads.
+        ShapeKind::Torus => 4 * n * n,
+        // 32 patches of n x n quads.
+        ShapeKind::Teapot => 64 * n * n,
+        ShapeKind::Sphere | ShapeKind::Plane | ShapeKind::Disk | ShapeKind::Mesh => return None,
     })
 }
 
@@ -272,4 +310,37 @@ pub const MAX_COORD: f32 = 1e10;
 /// The world-space corner positions of every triangle, for the accelerator.
 pub fn triangles(mesh: &Mesh) -> impl Iterator<Item = [Vec3; 3]> + '_ {
     (0..mesh.triangle_count()).map(|f| mesh.corners(f))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn triangle_counts_known_before_building_match_the_built_meshes() {
+        for n in [4, 5, 8, 13] {
+            let built = [
+                (ShapeKind::TessSphere, true, shapes::tess_sphere(n)),
+                (ShapeKind::Cylinder, true, shapes::cylinder(n, true)),
+                (ShapeKind::Cylinder, false, shapes::cylinder(n, false)),
+                (ShapeKind::Box, true, shapes::box_shape(n)),
+                (ShapeKind::Torus, true, shapes::torus(n)),
+            ];
+            for (shape, capped, mesh) in built {
+                let count = mesh.unwrap().triangle_count() as u64;
+                assert_eq!(
+                    triangle_count(shape, n, capped),
+                    Some(count),
+                    "{shape:?} capped {capped} n {n}"
+                );
+            }
+            // The teapot drops the triangles of its collapsed rows: never more than counted.
+            let teapot = teapot::teapot(n).unwrap().triangle_count() as u64;
+            let counted = triangle_count(ShapeKind::Teapot, n, true).unwrap();
+            assert!(
+                teapot <= counted && counted - teapot <= counted / 16,
+                "{teapot} {counted}"
+            );
+        }
+    }
 }

@@ -10,6 +10,7 @@ use crate::camera_rays::CameraRays;
 use crate::error::{Error, Result};
 use crate::film::{Channel, Image, LayerData, PixelSum};
 use crate::integrator::{Counters, Tracer};
+use crate::memory;
 use crate::ray::{HitKey, Ray, Rays};
 use crate::raygen::{Group, Kernel, RayGen};
 use crate::scene::{Layer, Scene};
@@ -94,6 +95,8 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
     if opts.tile_size == 0 {
         return Err(Error::usage("tile size must be at least 1"));
     }
+    let cam = &scene.camera;
+    check_image_memory(scene)?;
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = opts.threads {
         builder = builder.num_threads(n);
@@ -102,7 +105,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
         .build()
         .map_err(|e| Error::runtime(None, format!("cannot start worker threads: {e}")))?;
     let start = Instant::now();
-    let cam = &scene.camera;
     let ts = opts.tile_size;
     let mut tiles = Vec::new();
     for y0 in (0..cam.height).step_by(ts as usize) {
@@ -154,7 +156,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
         .collect();
     bar.finish_and_clear();
 
-    let mut image = Image::new(cam.width, cam.height);
+    let mut image = Image::try_new(cam.width, cam.height).map_err(Error::usage)?;
     let mut counters = Counters::default();
     let mut discarded = 0;
     for (t, r) in tiles.iter().zip(&results) {
@@ -179,6 +181,26 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
         discarded,
     };
     Ok((image, stats))
+}
+
+/// Refuses an image whose film and layers cannot fit in the memory left, before any of it is
+/// allocated.
+fn check_image_memory(scene: &Scene) -> Result<()> {
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let layers = !scene.settings.layers.is_empty();
+    let per_pixel = memory::BYTES_PER_PIXEL
+        + if layers {
+            memory::LAYER_BYTES_PER_PIXEL
+        } else {
+            0
+        };
+    memory::check(w as u64 * h as u64 * per_pixel).map_err(|e| {
+        Error::usage(format!(
+            "the image of {w} x {h} pixels (camera.width x camera.height, or --width x \
+             --height){} {e}",
+            if layers { " with render.layers" } else { "" }
+        ))
+    })
 }
 
 /// Side of the pixel blocks a tile's rays are ordered by: consecutive rays of a batch then

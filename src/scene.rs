@@ -263,6 +263,16 @@ fn resolve(file: SceneFile, path: &Path, quality: BuildQuality) -> Result<Scene>
             let what = format!("objects[{i}] ({name})");
             let mesh = object::to_world(&part.mesh, &src.transform, path, &what)?;
             let first_prim = triangles.len() as u32;
+            triangles.try_reserve(mesh.triangle_count()).map_err(|_| {
+                Error::input(
+                    path,
+                    format!(
+                        "{what}: cannot allocate the accelerator's table of {} triangles: \
+                             not enough memory",
+                        triangles.len() + mesh.triangle_count()
+                    ),
+                )
+            })?;
             triangles.extend(object::triangles(&mesh));
             triangle_object.extend(std::iter::repeat_n(
                 objects.len() as u32,

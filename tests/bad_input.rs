@@ -259,3 +259,79 @@ fn coordinates_beyond_f32_precision_are_rejected() {
     );
     assert!(e.contains("objects[0]") && e.contains("within"), "{e}");
 }
+
+/// Runs `refshade ARGS` under an address-space limit of `kb` kilobytes (`ulimit -v`), in `dir`.
+fn under_address_space_limit(kb: u64, dir: &std::path::Path, args: &[&str]) -> (i32, String) {
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {kb} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_refshade"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    // A signal (an abort is SIGABRT, exit 134 in a shell) leaves no code.
+    let code = o.status.code().unwrap_or(-1);
+    (code, String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// Far above what refshade needs to start and render a small scene (its worker threads and
+/// the allocator's arenas reserve address space it does not touch), far below the cases'
+/// needs: the reproducers ran under these limits.
+const LIMIT_1_2_GB: u64 = 1_200_000;
+const LIMIT_2_GB: u64 = 2_000_000;
+
+#[test]
+fn a_mesh_too_big_for_memory_is_refused_not_aborted() {
+    // 67,108,864 triangles: about 24 GB.
+    let dir = setup(
+        "[camera]\nwidth = 64\nheight = 64\n[[objects]]\nshape = \"teapot\"\ntessellation = 1024\n",
+        &[],
+    );
+    let (code, err) = under_address_space_limit(
+        LIMIT_1_2_GB,
+        &dir,
+        &["render", "scene.toml", "-o", "out.png", "--quiet"],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("scene.toml: objects[0].tessellation: 1024")
+            && err.contains("67108864 triangles")
+            && err.contains("ulimit -v"),
+        "{err}"
+    );
+    assert!(!dir.join("out.png").exists());
+}
+
+#[test]
+fn an_image_too_big_for_memory_is_refused_not_aborted() {
+    let dir = setup(OK_OBJECT, &[]);
+    let (code, err) = under_address_space_limit(
+        LIMIT_2_GB,
+        &dir,
+        &[
+            "render",
+            "scene.toml",
+            "-o",
+            "out.png",
+            "--width",
+            "32768",
+            "--height",
+            "32768",
+            "--quiet",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("32768 x 32768 pixels") && err.contains("--width") && err.contains("memory"),
+        "{err}"
+    );
+    assert!(!dir.join("out.png").exists());
+    // The same limit leaves room for an ordinary render.
+    let (code, err) = under_address_space_limit(
+        LIMIT_2_GB,
+        &dir,
+        &["render", "scene.toml", "-o", "out.png", "--quiet"],
+    );
+    assert_eq!(code, 0, "{err}");
+}
