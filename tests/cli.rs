@@ -63,31 +63,61 @@ fn exr_carries_rgba_and_the_requested_layers() {
         (20, 12),
         "--width overrides the file"
     );
-    // The centre pixel sees the unit sphere from z = 5 at depth 4 (eye-space depth = t).
-    let meta = exr::meta::MetaData::read_from_file(&out, false).unwrap();
-    let names: Vec<String> = meta.headers[0]
-        .channels
-        .list
-        .iter()
-        .map(|c| c.name.to_string())
+    // The names, types and miss values written are those scenes/README.md documents: its
+    // layer table's rows give each layer's channels in backquotes and the value at a miss.
+    let doc = std::fs::read_to_string("scenes/README.md").unwrap();
+    let rows: Vec<Vec<&str>> = doc
+        .lines()
+        .skip_while(|l| !l.starts_with("| layer | channels |"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.split('|').map(str::trim).collect())
         .collect();
-    for ch in [
-        "A",
-        "B",
-        "G",
-        "R",
-        "depth.Z",
-        "Ng.X",
-        "Ns.Z",
-        "uv.U",
-        "object_id.id",
-        "triangle_id.id",
-    ] {
-        assert!(
-            names.iter().any(|n| n == ch),
-            "missing channel {ch}: {names:?}"
-        );
+    assert_eq!(rows.len(), 6, "one row per layer");
+    let quoted = |cell: &str| -> Vec<String> {
+        cell.split('`')
+            .skip(1)
+            .step_by(2)
+            .map(str::to_string)
+            .collect()
+    };
+    let read = exr::prelude::read_all_flat_layers_from_file(&out).unwrap();
+    let written = &read.layer_data[0].channel_data.list;
+    let mut documented: Vec<String> = ["A", "B", "G", "R"].map(String::from).to_vec();
+    // The corner pixel (0, 0) sees nothing: the unit sphere from z = 5 fills the middle.
+    let corner = 0;
+    for row in &rows {
+        let (kind, miss) = (row[3], row[5]);
+        for name in quoted(row[2]) {
+            let ch = written
+                .iter()
+                .find(|c| c.name.to_string() == name)
+                .unwrap_or_else(|| panic!("documented channel {name} not written"));
+            match (&ch.sample_data, kind) {
+                (exr::prelude::FlatSamples::F32(v), "float32") => {
+                    let want = if miss.starts_with("+inf") {
+                        f32::INFINITY
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(v[corner], want, "{name} at a miss");
+                }
+                (exr::prelude::FlatSamples::U32(v), "uint32") => {
+                    assert!(miss.starts_with(&u32::MAX.to_string()), "{miss}");
+                    assert_eq!(v[corner], u32::MAX, "{name} at a miss");
+                }
+                _ => panic!("{name} is not the documented {kind}"),
+            }
+            documented.push(name);
+        }
     }
+    let mut names: Vec<String> = written.iter().map(|c| c.name.to_string()).collect();
+    names.sort();
+    documented.sort();
+    assert_eq!(
+        names, documented,
+        "the channels written are the documented ones"
+    );
     let centre = img.get(10, 6);
     assert_eq!(centre[3], 1.0);
 }
@@ -155,6 +185,71 @@ fn png_output_and_summary() {
     assert_eq!((img.width(), img.height()), (64, 48));
     let o = refshade(&["render", "scenes/default.toml", "-o", "x.tiff"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// The chunks of a PNG file before its image data, as (type, data), read by walking the
+/// length-type-data-CRC records after the signature (PNG 3rd edition 5.3).
+fn png_chunks_before_idat(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG signature");
+    let mut chunks = Vec::new();
+    let mut at = 8;
+    while at + 8 <= bytes.len() {
+        let len = u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+        let kind = String::from_utf8_lossy(&bytes[at + 4..at + 8]).into_owned();
+        if kind == "IDAT" {
+            return chunks;
+        }
+        chunks.push((kind, bytes[at + 8..at + 8 + len].to_vec()));
+        at += 12 + len;
+    }
+    panic!("no IDAT chunk");
+}
+
+#[test]
+fn png_says_whether_its_values_are_srgb_or_linear() {
+    let chunks = |linear: bool| {
+        let out = tmp(&format!("colour-space-{linear}.png"));
+        let mut args = vec![
+            "render",
+            "scenes/default.toml",
+            "-o",
+            out.to_str().unwrap(),
+            "--width",
+            "8",
+            "--height",
+            "8",
+            "--quiet",
+        ];
+        if linear {
+            args.push("--linear-png");
+        }
+        let o = refshade(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        png_chunks_before_idat(&std::fs::read(&out).unwrap())
+    };
+    let find = |c: &[(String, Vec<u8>)], kind: &str| {
+        c.iter().find(|(k, _)| k == kind).map(|(_, d)| d.clone())
+    };
+    let be = |d: &[u8]| -> Vec<u32> {
+        d.chunks_exact(4)
+            .map(|w| u32::from_be_bytes(w.try_into().unwrap()))
+            .collect()
+    };
+    // PNG 3rd edition 11.3.2.5: beside sRGB, gAMA 1/2.2 and cHRM of BT.709 primaries, D65.
+    let srgb_chrm = [31270, 32900, 64000, 33000, 30000, 60000, 15000, 6000];
+    let srgb = chunks(false);
+    let intent = find(&srgb, "sRGB").expect("an sRGB chunk");
+    assert!(
+        intent == [0] || intent == [1],
+        "perceptual or relative colorimetric intent: {intent:?}"
+    );
+    assert_eq!(be(&find(&srgb, "gAMA").expect("a gAMA chunk")), [45455]);
+    assert_eq!(be(&find(&srgb, "cHRM").expect("a cHRM chunk")), srgb_chrm);
+
+    let linear = chunks(true);
+    assert_eq!(find(&linear, "sRGB"), None, "linear values are not sRGB");
+    assert_eq!(be(&find(&linear, "gAMA").expect("a gAMA chunk")), [100_000]);
+    assert_eq!(be(&find(&linear, "cHRM").expect("a cHRM chunk")), srgb_chrm);
 }
 
 #[test]
