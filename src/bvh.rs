@@ -140,7 +140,7 @@ pub enum Traversal {
     /// One ray at a time: the oracle the packet kernels are tested against.
     Scalar,
     /// Packets with the given kernel; falls back to [`Traversal::Scalar`] when the CPU lacks
-    /// its instructions.
+    /// its instructions (the command line refuses such a choice: [`Traversal::choose`]).
     Packet(Kernel),
 }
 
@@ -177,6 +177,28 @@ impl Traversal {
     /// The choice named `name` (see [`Traversal::name`]).
     pub fn from_name(name: &str) -> Option<Traversal> {
         Traversal::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// The traversal named on the command line; the message says which names exist, or what
+    /// this CPU lacks for the one named.
+    pub fn choose(name: &str) -> Result<Traversal, String> {
+        let t = Traversal::from_name(name)
+            .ok_or("not one of auto, scalar, packet8, avx2x8, avx512x16".to_string())?;
+        // The list of what runs leaves out "auto", which always does.
+        crate::isa::require(t, &Traversal::ALL[1..])
+    }
+}
+
+impl crate::isa::CpuKernel for Traversal {
+    fn name(self) -> &'static str {
+        Traversal::name(self)
+    }
+
+    fn lacking(self) -> Option<&'static str> {
+        match self {
+            Traversal::Packet(k) if !k.available() => Some(k.features()),
+            _ => None,
+        }
     }
 }
 

@@ -472,7 +472,8 @@ mod tests {
             // SAFETY: compiled with the features, and the caller checked the CPU.
             same_as_loops(unsafe { x86::Avx512::new() });
         }
-        if crate::isa::Isa::Avx512.available() {
+        use crate::isa::{Isa, exercised};
+        if exercised("gather AVX-512 loads", &[Isa::Avx512]) == [Isa::Avx512] {
             // SAFETY: the CPU has AVX-512 F, DQ and VL.
             unsafe { run() };
         }
@@ -490,7 +491,8 @@ mod tests {
             i[9] = 4;
             g.vec3s(&[Vec3::ONE; 4], &i);
         }
-        if crate::isa::Isa::Avx512.available() {
+        use crate::isa::{Isa, exercised};
+        if exercised("gather AVX-512 bounds", &[Isa::Avx512]) == [Isa::Avx512] {
             // SAFETY: as above.
             unsafe { run() };
         } else {

@@ -158,11 +158,11 @@ fn run_render(a: RenderArgs) -> Result<()> {
             .map(|s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("{}.png", stem.unwrap_or_else(|| "render".into())))
     });
-    // Check the output name before the (possibly long) render.
+    // Check the output name and the kernel before the (possibly long) load and render.
     output::format_of(&out)?;
+    let kernel = shading_kernel(&a.shading)?;
     let mut scene = Scene::load_with(&a.scene, bvh_quality(&a.bvh)?)?;
     apply_overrides(&mut scene, &a)?;
-    let kernel = shading_kernel(&a.shading)?;
     scene.set_shading_kernel(kernel);
     for w in &scene.warnings {
         eprintln!("refshade: warning: {w}");
@@ -234,11 +234,7 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
 }
 
 fn shading_kernel(name: &str) -> Result<ShadingKernel> {
-    ShadingKernel::from_name(name).ok_or_else(|| {
-        Error::usage(format!(
-            "--shading {name}: not one of auto, scalar, portable, avx2, avx512"
-        ))
-    })
+    ShadingKernel::choose(name).map_err(|e| Error::usage(format!("--shading {name}: {e}")))
 }
 
 fn bvh_quality(name: &str) -> Result<BuildQuality> {
@@ -277,12 +273,8 @@ fn run_export(scene: &Path, out: &Path) -> Result<()> {
 }
 
 fn run_bench(a: BenchArgs) -> Result<()> {
-    let traversal = refshade::bvh::Traversal::from_name(&a.traversal).ok_or_else(|| {
-        Error::usage(format!(
-            "--traversal {}: not one of auto, scalar, packet8, avx2x8, avx512x16",
-            a.traversal
-        ))
-    })?;
+    let traversal = refshade::bvh::Traversal::choose(&a.traversal)
+        .map_err(|e| Error::usage(format!("--traversal {}: {e}", a.traversal)))?;
     let shading = shading_kernel(&a.shading)?;
     if a.runs == 0 || a.threads == Some(0) {
         return Err(Error::usage("--runs and --threads must be at least 1"));

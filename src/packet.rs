@@ -81,6 +81,15 @@ impl Kernel {
         }
     }
 
+    /// The CPU features it needs, as a user reads them.
+    pub fn features(self) -> &'static str {
+        match self {
+            Kernel::Portable8 => "",
+            Kernel::Avx2x8 => Isa::Avx2.features(),
+            Kernel::Avx512x16 => "AVX-512 F/VL/DQ/BW",
+        }
+    }
+
     /// The widest kernel this CPU runs.
     pub fn best() -> Kernel {
         [Kernel::Avx512x16, Kernel::Avx2x8]
@@ -1177,11 +1186,11 @@ mod tests {
     /// Every traversal this CPU runs, the scalar oracle first.
     fn traversals() -> Vec<Traversal> {
         let mut all = vec![Traversal::Scalar];
-        for t in Traversal::ALL {
-            if t != Traversal::Scalar && t.resolve() != Traversal::Scalar {
-                all.push(t);
-            }
-        }
+        all.extend(
+            crate::isa::exercised("packet traversals", &Traversal::ALL)
+                .into_iter()
+                .filter(|&t| t != Traversal::Scalar),
+        );
         all
     }
 
@@ -1412,7 +1421,12 @@ mod tests {
     fn simd_ray_loads_equal_the_scalar_conversion() {
         // The AVX-512 transpose against `as f32`, bit for bit, for every packet length.
         #[cfg(target_arch = "x86_64")]
-        if Kernel::Avx512x16.available() {
+        if !crate::isa::exercised(
+            "packet AVX-512 ray loads",
+            &[Traversal::Packet(Kernel::Avx512x16)],
+        )
+        .is_empty()
+        {
             let mut r = rng(23);
             let rays: Vec<Ray> = (0..16)
                 .map(|_| {

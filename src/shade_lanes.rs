@@ -21,7 +21,7 @@
 //! integrator sends only [`eligible`] hits here.
 
 use crate::gather::{Gather, Loops};
-use crate::isa::Isa;
+use crate::isa::{self, CpuKernel, Isa};
 use crate::light::{Attenuation, Light};
 use crate::lighting::SpecularModel;
 use crate::power;
@@ -94,6 +94,24 @@ impl ShadingKernel {
             ShadingKernel::Avx2 => "avx2",
             ShadingKernel::Avx512 => "avx512",
         }
+    }
+
+    /// The kernel named on the command line ("auto": [`ShadingKernel::best`]); the message
+    /// says which names exist, or what this CPU lacks for the one named.
+    pub fn choose(name: &str) -> Result<ShadingKernel, String> {
+        let kernel = ShadingKernel::from_name(name)
+            .ok_or("not one of auto, scalar, portable, avx2, avx512".to_string())?;
+        isa::require(kernel, &ShadingKernel::ALL)
+    }
+}
+
+impl CpuKernel for ShadingKernel {
+    fn name(self) -> &'static str {
+        ShadingKernel::name(self)
+    }
+
+    fn lacking(self) -> Option<&'static str> {
+        self.isa().and_then(Isa::lacking)
     }
 }
 

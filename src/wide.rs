@@ -759,9 +759,14 @@ mod tests {
     /// Runs `check::<L>` for every implementation this CPU has.
     macro_rules! for_every_lanes {
         ($check:ident) => {{
+            use crate::isa::{Isa, exercised};
+            let isas = exercised(
+                concat!("wide ", stringify!($check)),
+                &[Isa::Portable, Isa::Avx512],
+            );
             $check::<Arrays>();
             #[cfg(target_arch = "x86_64")]
-            if crate::isa::Isa::Avx512.available() {
+            if isas.contains(&Isa::Avx512) {
                 #[target_feature(enable = "avx512f,avx512dq")]
                 fn avx512() {
                     $check::<Avx512>();

@@ -1,6 +1,10 @@
 //! The command line: help, version, the output formats and layers, export, --debug-pixel, and
 //! command-line values overriding the file's.
 
+use refshade::bvh::Traversal;
+use refshade::isa::CpuKernel;
+use refshade::shade_lanes::ShadingKernel;
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -167,12 +171,81 @@ fn bvh_preset_changes_no_pixel_and_a_bad_one_is_named() {
 #[test]
 fn shading_kernel_changes_no_pixel_and_a_bad_one_is_named() {
     // The lanes compute the scalar path's operations (src/shade_lanes.rs); a kernel the CPU
-    // lacks falls back to the portable lanes.
-    changes_no_pixel(
-        "--shading",
-        &["scalar", "auto", "portable", "avx2", "avx512"],
-        "sse9",
-    );
+    // lacks is refused (a_kernel_this_cpu_lacks_is_refused_naming_what_it_runs).
+    let mut values = vec!["scalar", "auto"];
+    let lanes = refshade::isa::exercised("cli --shading", &ShadingKernel::ALL[1..]);
+    values.extend(lanes.iter().map(|k| k.name()));
+    changes_no_pixel("--shading", &values, "sse9");
+}
+
+/// A kernel named on the command line that this CPU lacks is bad input: exit 2 before any
+/// work, with a message naming the features missing and the kernels that run, for `render
+/// --shading`, `bench --shading` and `bench --traversal`. On a CPU that runs every kernel
+/// there is nothing to refuse, and the test checks instead that each is accepted; it says
+/// on stderr which case ran.
+#[test]
+fn a_kernel_this_cpu_lacks_is_refused_naming_what_it_runs() {
+    let scene = tmp("kernels.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\nwidth = 8\nheight = 8\n[[objects]]\nshape = \"teapot\"\n",
+    )
+    .unwrap();
+    let scene = scene.to_str().unwrap();
+    let (mut refused, mut accepted) = (Vec::new(), Vec::new());
+    let mut check =
+        |flag: &str, name: &str, lacking: Option<&str>, runs: Vec<&str>, args: &[&str]| {
+            let out = tmp(&format!("kernel-{name}.png"));
+            let mut all = args.to_vec();
+            all.extend([flag, name]);
+            if args[0] == "render" {
+                all.extend(["-o", out.to_str().unwrap(), "--quiet"]);
+            }
+            let o = refshade(&all);
+            let err = String::from_utf8_lossy(&o.stderr);
+            match lacking {
+                Some(features) => {
+                    assert_eq!(o.status.code(), Some(2), "{all:?}: {err}");
+                    let want = format!(
+                        "{flag} {name}: this CPU has no {features}; it runs: {}",
+                        runs.join(", ")
+                    );
+                    assert!(err.contains(&want), "{all:?}: {err}\nwanted: {want}");
+                    assert!(o.stdout.is_empty(), "{all:?} did work before refusing");
+                    assert!(!out.exists(), "{all:?} wrote {}", out.display());
+                    refused.push(format!("{args0} {flag} {name}", args0 = args[0]));
+                }
+                None => {
+                    assert!(o.status.success(), "{all:?}: {err}");
+                    accepted.push(format!("{args0} {flag} {name}", args0 = args[0]));
+                }
+            }
+        };
+    let bench = ["bench", "--scene", scene, "--runs", "1", "--no-process"];
+    for k in ShadingKernel::ALL {
+        let runs = refshade::isa::runs(&ShadingKernel::ALL);
+        check(
+            "--shading",
+            k.name(),
+            k.lacking(),
+            runs.clone(),
+            &["render", scene],
+        );
+        check("--shading", k.name(), k.lacking(), runs, &bench);
+    }
+    for t in Traversal::ALL {
+        let runs = refshade::isa::runs(&Traversal::ALL[1..]);
+        check("--traversal", t.name(), t.lacking(), runs, &bench);
+    }
+    let said = if refused.is_empty() {
+        format!(
+            "this CPU runs every kernel: each accepted ({})",
+            accepted.join(", ")
+        )
+    } else {
+        format!("refused as this CPU lacks them: {}", refused.join(", "))
+    };
+    let _ = writeln!(std::io::stderr(), "kernels: cli requested kernels: {said}");
 }
 
 /// Renders the default scene with `flag` set to each of `values` (the first is the reference)

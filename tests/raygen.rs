@@ -6,6 +6,7 @@
 use glam::DVec3;
 use refshade::camera::{Camera, Projection};
 use refshade::camera_rays::CameraRays;
+use refshade::isa::CpuKernel;
 use refshade::ray::Ray;
 use refshade::raygen::{Kernel, MAX_GROUP, RayGen};
 use refshade::sampler::{SamplerKind, uniform_stream};
@@ -143,14 +144,13 @@ fn check_kernel(kernel: Kernel) -> usize {
     compared
 }
 
-/// Runs the check if the CPU has the kernel; says so when it does not.
+/// Runs the check if the CPU has the kernel; says on stderr which ran and which did not.
 fn check_if_available(kernel: Kernel) {
-    if !kernel.available() {
-        eprintln!("{kernel:?} does not run on this CPU: not tested");
-        return;
+    let test = format!("raygen {}", kernel.name());
+    for k in refshade::isa::exercised(&test, &[kernel]) {
+        let n = check_kernel(k);
+        assert!(n > 1_000_000, "only {n} rays compared");
     }
-    let n = check_kernel(kernel);
-    assert!(n > 1_000_000, "only {n} rays compared");
 }
 
 #[test]

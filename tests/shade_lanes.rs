@@ -32,10 +32,7 @@ fn render(scene: &mut Scene, kernel: ShadingKernel) -> Vec<u32> {
 fn check(scene: &mut Scene, what: &str) -> usize {
     let oracle = render(scene, ShadingKernel::Scalar);
     let mut ran = 0;
-    for k in ShadingKernel::ALL {
-        if k == ShadingKernel::Scalar || !k.available() {
-            continue;
-        }
+    for k in refshade::isa::exercised("shade_lanes images", &ShadingKernel::ALL[1..]) {
         let got = render(scene, k);
         let differ = got.iter().zip(&oracle).filter(|(a, b)| a != b).count();
         assert_eq!(
@@ -260,10 +257,7 @@ fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
     let camera = CameraRays::from_rays(&rays).expect("camera rays from one eye");
     let n_lights = scene.lights.len();
     let vis_of = |ray: u32, l: usize| ((ray as usize + 3 * l) % 5) as f64 / 4.0;
-    for k in ShadingKernel::ALL {
-        if k == ShadingKernel::Scalar || !k.available() {
-            continue;
-        }
+    for k in refshade::isa::exercised("shade_lanes hits", &ShadingKernel::ALL[1..]) {
         for chunk in hits.chunks(shade_lanes::LANES) {
             let layer: Vec<_> = chunk.iter().map(|&(_, h)| h).collect();
             let items: Vec<_> = (0..chunk.len() as u32)
