@@ -158,8 +158,8 @@ fn run_render(a: RenderArgs) -> Result<()> {
             .map(|s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("{}.png", stem.unwrap_or_else(|| "render".into())))
     });
-    // Check the output name and the kernel before the (possibly long) load and render.
-    output::format_of(&out)?;
+    // Check the output and the kernel before the (possibly long) load and render.
+    output::check_writable(&out)?;
     let kernel = shading_kernel(&a.shading)?;
     let mut scene = Scene::load_with(&a.scene, bvh_quality(&a.bvh)?)?;
     apply_overrides(&mut scene, &a)?;
@@ -262,6 +262,7 @@ fn parse_xy(s: &str, scene: &Scene) -> Result<(u32, u32)> {
 }
 
 fn run_export(scene: &Path, out: &Path) -> Result<()> {
+    output::check_creatable(out)?;
     let scene = Scene::load(scene)?;
     let json = refshade::export::resolved_json(&scene);
     let text = serde_json::to_string(&json)
@@ -278,6 +279,9 @@ fn run_bench(a: BenchArgs) -> Result<()> {
     let shading = shading_kernel(&a.shading)?;
     if a.runs == 0 || a.threads == Some(0) {
         return Err(Error::usage("--runs and --threads must be at least 1"));
+    }
+    if let Some(out) = &a.output {
+        output::check_creatable(out)?;
     }
     let exe = std::env::current_exe()
         .map_err(|e| Error::runtime(None, format!("cannot find this executable: {e}")))?;

@@ -43,6 +43,55 @@ pub fn format_of(path: &Path) -> Result<Format> {
     }
 }
 
+/// Checks, before any work, that an image can be written to `path`: a known extension
+/// ([`format_of`]) and [`check_creatable`].
+pub fn check_writable(path: &Path) -> Result<Format> {
+    let format = format_of(path)?;
+    check_creatable(path)?;
+    Ok(format)
+}
+
+/// Checks, before any work, that a file can be created at `path` (bad input otherwise): its
+/// directory exists, the name is not a directory, and a file can be created there (tried
+/// with the temporary name the writers use, then removed), so a long render or benchmark
+/// never ends in "cannot write".
+pub fn check_creatable(path: &Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        let why = if dir.exists() {
+            "is not a directory"
+        } else {
+            "does not exist"
+        };
+        return Err(Error::input(
+            path,
+            format!("cannot create the output: {} {why}", dir.display()),
+        ));
+    }
+    if path.is_dir() {
+        return Err(Error::input(
+            path,
+            "is a directory: the output must be a file name",
+        ));
+    }
+    let probe = temp_path(path);
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .map_err(|e| {
+            Error::input(
+                path,
+                format!("cannot create the output in {}: {e}", dir.display()),
+            )
+        })?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
 /// sRGB encoding of a linear value in [0, 1] (IEC 61966-2-1).
 pub fn srgb_encode(x: f64) -> f64 {
     if x <= 0.0031308 {

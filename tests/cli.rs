@@ -315,3 +315,60 @@ fn bench_rows_mark_what_was_not_measured() {
     );
     assert_eq!(&cells[8..11], ["-", "-", "-"], "{row}");
 }
+
+/// An output that cannot be created is bad input found before any work (exit 2, naming the
+/// path and why): a missing directory, a file where the directory should be, a directory as
+/// the name, an unknown extension. A render of the default scene at 256 spp takes minutes on
+/// two cores, so a check made only after rendering would not end within the test's patience
+/// and would exit 1 ("cannot write the image"). Nothing is left behind.
+#[test]
+fn an_output_that_cannot_be_created_is_refused_before_rendering() {
+    let dir = tmp("outputs");
+    std::fs::create_dir_all(&dir).unwrap();
+    let missing = dir.join("nodir").join("x.png");
+    let under_a_file = PathBuf::from("Cargo.toml").join("x.png");
+    let a_directory = dir.join("a.png");
+    std::fs::create_dir_all(&a_directory).unwrap();
+    let unknown = dir.join("x.tiff");
+    for (out, why) in [
+        (&missing, "does not exist"),
+        (&under_a_file, "is not a directory"),
+        (&a_directory, "is a directory"),
+        (&unknown, "must end in .exr or .png"),
+    ] {
+        let start = std::time::Instant::now();
+        let o = refshade(&[
+            "render",
+            "scenes/default.toml",
+            "-o",
+            out.to_str().unwrap(),
+            "--spp",
+            "256",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{}: {err}", out.display());
+        assert!(
+            err.contains(&out.display().to_string()) && err.contains(why),
+            "{}: {err}",
+            out.display()
+        );
+        // The default scene's load and BVH build take well under a second; its render at
+        // 256 spp takes minutes.
+        const BEFORE_RENDERING: std::time::Duration = std::time::Duration::from_secs(10);
+        assert!(start.elapsed() < BEFORE_RENDERING, "{}", out.display());
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(left, [a_directory], "files left behind");
+    let o = refshade(&[
+        "bench",
+        "--scene",
+        "scenes/default.toml",
+        "-o",
+        missing.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "bench -o");
+    assert!(o.stdout.is_empty(), "bench ran before refusing its output");
+}
