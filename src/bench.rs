@@ -18,8 +18,8 @@
 //!   independent sampler at the same spp, and prints the ratios (> 1: refshade is faster):
 //!   of the medians, and per pair.
 //!
-//! The scenes are read relative to the repository root (`--root`, default the current
-//! directory): benches/scenes/*.toml and scenes/default.toml. `--scene FILE` (with optional
+//! The scenes are read relative to the repository root (`--root`, default the source tree the
+//! binary was built from): benches/scenes/*.toml and scenes/default.toml. `--scene FILE` (with optional
 //! `--spp`, `--width`, `--height`) times one scene instead, for scaling measurements. The
 //! table is Markdown.
 
@@ -404,9 +404,6 @@ type Row = (
 
 /// Runs the benchmark and returns the Markdown report.
 pub fn run(opts: &BenchOptions) -> Result<String> {
-    let tmp = std::env::temp_dir().join(format!("refshade-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&tmp)
-        .map_err(|e| Error::runtime(Some(&tmp), format!("cannot create: {e}")))?;
     let shading = resolved_shading(opts.shading);
     let ropts = RenderOptions {
         threads: opts.threads,
@@ -469,6 +466,26 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             })
             .collect(),
     };
+    if cases.is_empty() {
+        let mut names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
+        names.dedup();
+        return Err(Error::usage(format!(
+            "--only {}: no benchmark scene's name contains it; the scenes are: {}",
+            opts.only.as_deref().unwrap_or(""),
+            names.join(", ")
+        )));
+    }
+    if let Some((_, missing, ..)) = cases.iter().find(|c| !c.1.is_file()) {
+        return Err(Error::usage(format!(
+            "{}: no such scene file: give --root the directory of the refshade repository \
+             (where benches/scenes/ and scenes/ are; default: {})",
+            missing.display(),
+            env!("CARGO_MANIFEST_DIR")
+        )));
+    }
+    let tmp = std::env::temp_dir().join(format!("refshade-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp)
+        .map_err(|e| Error::runtime(Some(&tmp), format!("cannot create: {e}")))?;
     // Phase 1, before this process has loaded any scene: every child process. A child's
     // ru_maxrss starts from its parent's high-water mark (Linux carries it over exec), so the
     // parent must stay small while the children run.

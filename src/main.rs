@@ -66,8 +66,9 @@ struct BenchArgs {
     /// Skip the whole-process timings.
     #[arg(long)]
     no_process: bool,
-    /// The repository root, where benches/scenes and scenes/ are.
-    #[arg(long, default_value = ".")]
+    /// The repository root, where benches/scenes and scenes/ are (default: the source tree
+    /// this binary was built from, so the bench runs from any directory).
+    #[arg(long, default_value = env!("CARGO_MANIFEST_DIR"))]
     root: PathBuf,
     /// Also write the table to this file.
     #[arg(short, long)]

@@ -372,3 +372,48 @@ fn an_output_that_cannot_be_created_is_refused_before_rendering() {
     assert_eq!(o.status.code(), Some(2), "bench -o");
     assert!(o.stdout.is_empty(), "bench ran before refusing its output");
 }
+
+/// `bench --only` with a name no benchmark scene has is bad input listing the names (it
+/// used to print an empty table, exit 0); the bench finds its scenes from any working
+/// directory (the default `--root` is the source tree), and a `--root` without them is bad
+/// input saying what to give.
+#[test]
+fn bench_names_its_scenes_and_finds_them_from_anywhere() {
+    let o = refshade(&["bench", "--only", "nosuchscene", "--no-process"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    for name in refshade::bench::CASES.iter().map(|c| c.name) {
+        assert!(err.contains(name), "{name} not listed: {err}");
+    }
+    assert!(o.stdout.is_empty());
+
+    let elsewhere = tmp("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let run_in = |dir: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "--only",
+            "multi_light_ref",
+            "--runs",
+            "1",
+            "--no-process",
+        ];
+        args.extend(extra);
+        Command::new(env!("CARGO_BIN_EXE_refshade"))
+            .args(&args)
+            .current_dir(dir)
+            .output()
+            .unwrap()
+    };
+    let o = run_in(&elsewhere, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("| multi_light_ref |"));
+
+    let o = run_in(&elsewhere, &["--root", "."]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("give --root the directory of the refshade repository"),
+        "{err}"
+    );
+}
