@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use refshade::bvh::BuildQuality;
+use refshade::camera::MAX_IMAGE_SIDE;
 use refshade::error::{Error, Result};
 use refshade::output::{self, Encoding8};
 use refshade::render::{RenderOptions, render};
@@ -41,10 +42,10 @@ enum Command {
 #[derive(clap::Args)]
 struct BenchArgs {
     /// Timed runs per figure, after one warm-up.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = int_in(1, MAX_RUNS), allow_negative_numbers = true)]
     runs: usize,
     /// Worker threads (default: one per core).
-    #[arg(long)]
+    #[arg(long, value_parser = int_in(1, MAX_THREADS), allow_negative_numbers = true)]
     threads: Option<usize>,
     /// Only the scenes whose name contains this.
     #[arg(long)]
@@ -77,13 +78,13 @@ struct BenchArgs {
     #[arg(long)]
     scene: Option<PathBuf>,
     /// With --scene: samples per pixel (default: the scene's).
-    #[arg(long, requires = "scene")]
+    #[arg(long, requires = "scene", value_parser = int_in(1, u32::MAX), allow_negative_numbers = true)]
     spp: Option<u32>,
     /// With --scene: image width.
-    #[arg(long, requires = "scene")]
+    #[arg(long, requires = "scene", value_parser = int_in(1, MAX_IMAGE_SIDE), allow_negative_numbers = true)]
     width: Option<u32>,
     /// With --scene: image height.
-    #[arg(long, requires = "scene")]
+    #[arg(long, requires = "scene", value_parser = int_in(1, MAX_IMAGE_SIDE), allow_negative_numbers = true)]
     height: Option<u32>,
 }
 
@@ -97,19 +98,19 @@ struct RenderArgs {
     output: Option<PathBuf>,
     /// Samples per pixel (overrides render.spp). With the default centre sampler, more than
     /// one sample switches to the jittered sampler.
-    #[arg(long)]
+    #[arg(long, value_parser = int_in(1, u32::MAX), allow_negative_numbers = true)]
     spp: Option<u32>,
     /// Image width in pixels (overrides camera.width).
-    #[arg(long)]
+    #[arg(long, value_parser = int_in(1, MAX_IMAGE_SIDE), allow_negative_numbers = true)]
     width: Option<u32>,
     /// Image height in pixels (overrides camera.height).
-    #[arg(long)]
+    #[arg(long, value_parser = int_in(1, MAX_IMAGE_SIDE), allow_negative_numbers = true)]
     height: Option<u32>,
     /// Worker threads (default: one per core). The image does not depend on it.
-    #[arg(long)]
+    #[arg(long, value_parser = int_in(1, MAX_THREADS), allow_negative_numbers = true)]
     threads: Option<usize>,
     /// Sampler seed (overrides render.seed).
-    #[arg(long)]
+    #[arg(long, value_parser = int_in(0, u64::MAX), allow_negative_numbers = true)]
     seed: Option<u64>,
     /// Sampler: center, grid, jittered or random (overrides render.sampler).
     #[arg(long)]
@@ -122,7 +123,7 @@ struct RenderArgs {
     #[arg(long, default_value = "auto")]
     shading: String,
     /// Tile side in pixels. The image does not depend on it.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 16, value_parser = int_in(1, MAX_IMAGE_SIDE), allow_negative_numbers = true)]
     tile_size: u32,
     /// PNG values stored linearly (as a non-sRGB OpenGL framebuffer) instead of sRGB-encoded.
     #[arg(long)]
@@ -133,6 +134,27 @@ struct RenderArgs {
     /// No progress bar and no summary.
     #[arg(long)]
     quiet: bool,
+}
+
+/// Most worker threads: far beyond the cores of the machines refshade runs on, and each
+/// thread reserves a stack, so a mistyped count fails here rather than in thread creation.
+const MAX_THREADS: usize = 1024;
+
+/// Most timed runs per figure of the bench: 10,000 runs of the shortest figure (0.07 s) are
+/// already twelve minutes.
+const MAX_RUNS: usize = 10_000;
+
+/// A command-line integer in `[lo, hi]`; anything else (a negative number, a fraction, a
+/// number out of range) gets the one message stating the range. With
+/// `allow_negative_numbers`, "-3" reaches it instead of being taken for a flag.
+fn int_in<T>(lo: T, hi: T) -> impl Fn(&str) -> std::result::Result<T, String> + Clone
+where
+    T: std::str::FromStr + PartialOrd + Copy + std::fmt::Display + Send + Sync + 'static,
+{
+    move |s: &str| match s.parse::<T>() {
+        Ok(v) if lo <= v && v <= hi => Ok(v),
+        _ => Err(format!("must be an integer in [{lo}, {hi}]")),
+    }
 }
 
 fn main() -> ExitCode {
@@ -222,9 +244,6 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     if let Some(seed) = a.seed {
         s.seed = seed;
     }
-    if a.threads == Some(0) {
-        return Err(Error::usage("--threads must be at least 1"));
-    }
     if a.width.is_some() || a.height.is_some() {
         let c = &scene.camera;
         scene.camera = c
@@ -278,9 +297,6 @@ fn run_bench(a: BenchArgs) -> Result<()> {
     let traversal = refshade::bvh::Traversal::choose(&a.traversal)
         .map_err(|e| Error::usage(format!("--traversal {}: {e}", a.traversal)))?;
     let shading = shading_kernel(&a.shading)?;
-    if a.runs == 0 || a.threads == Some(0) {
-        return Err(Error::usage("--runs and --threads must be at least 1"));
-    }
     if let Some(out) = &a.output {
         output::check_creatable(out)?;
     }

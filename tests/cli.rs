@@ -417,3 +417,46 @@ fn bench_names_its_scenes_and_finds_them_from_anywhere() {
         "{err}"
     );
 }
+
+/// Every numeric option states its real range in one message, for a negative number (as
+/// `--spp -3` and `--spp=-3`, neither getting clap's "use '-- -3'" tip), zero where it is not
+/// allowed and one past the top; exit 2.
+#[test]
+fn numeric_options_state_their_range() {
+    let side = refshade::camera::MAX_IMAGE_SIDE.to_string();
+    let u32_max = u32::MAX.to_string();
+    let render = ["render", "scenes/default.toml"];
+    let bench = ["bench", "--scene", "scenes/default.toml", "--no-process"];
+    let cases: [(&[&str], &str, &str, &str); 11] = [
+        (&render, "--spp", "1", &u32_max),
+        (&render, "--width", "1", &side),
+        (&render, "--height", "1", &side),
+        (&render, "--threads", "1", "1024"),
+        (&render, "--tile-size", "1", &side),
+        (&render, "--seed", "0", "18446744073709551615"),
+        (&bench, "--runs", "1", "10000"),
+        (&bench, "--threads", "1", "1024"),
+        (&bench, "--spp", "1", &u32_max),
+        (&bench, "--width", "1", &side),
+        (&bench, "--height", "1", &side),
+    ];
+    for (cmd, flag, lo, hi) in cases {
+        let want = format!("must be an integer in [{lo}, {hi}]");
+        let below = (lo.parse::<u128>().unwrap() as i128 - 1).to_string();
+        let above = (hi.parse::<u128>().unwrap() + 1).to_string();
+        let mut tries = vec![vec![flag.to_string(), "-3".into()]];
+        tries.push(vec![format!("{flag}=-3")]);
+        tries.push(vec![flag.to_string(), below]);
+        tries.push(vec![flag.to_string(), above]);
+        tries.push(vec![flag.to_string(), "2.5".into()]);
+        for t in tries {
+            let mut args: Vec<&str> = cmd.to_vec();
+            args.extend(t.iter().map(String::as_str));
+            let o = refshade(&args);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+            assert!(err.contains(&want), "{args:?}: {err}\nwanted: {want}");
+            assert!(!err.contains("tip:"), "{args:?}: {err}");
+        }
+    }
+}
