@@ -10,6 +10,7 @@
 //! is its eye-space depth (the depth layer) for both projections.
 
 use crate::error::Result;
+use crate::object::MAX_COORD;
 use crate::ray::Ray;
 use crate::scene_file::CameraFile;
 use crate::validate::Ctx;
@@ -43,6 +44,12 @@ pub struct Camera {
 /// Largest image side accepted: keeps pixel indices and counts far inside u32.
 pub const MAX_IMAGE_SIDE: u32 = 1 << 15;
 
+/// Smallest and largest magnitude of `up`'s largest component, and the smallest of `target -
+/// eye`'s: within these their squared lengths neither underflow nor overflow f64, so their
+/// directions are defined (sqrt(f64::MIN_POSITIVE) = 1.5e-154, sqrt(f64::MAX) = 1.3e154).
+const VECTOR_MIN: f64 = 1e-150;
+const VECTOR_MAX: f64 = 1e150;
+
 /// Eye, target and up closer to parallel than this (sine of the angle between unit vectors)
 /// are rejected: the basis would be dominated by rounding.
 const PARALLEL_SINE: f64 = 1e-9;
@@ -60,12 +67,49 @@ impl Camera {
         width: u32,
         height: u32,
     ) -> std::result::Result<Camera, (&'static str, String)> {
+        // Camera rays start at the eye and meet the f32 geometry, whose coordinates are
+        // bounded the same way.
+        let max_coord = f64::from(MAX_COORD);
+        for (key, p) in [("eye", eye), ("target", target)] {
+            if p.abs().max_element() > max_coord {
+                return Err((
+                    key,
+                    format!(
+                        "{}: coordinates beyond the range the renderer supports: each must be \
+                         within +-{max_coord:e}, as world coordinates of geometry",
+                        vec3(p)
+                    ),
+                ));
+            }
+        }
         let view = target - eye;
-        if view.length() == 0.0 || !view.is_finite() {
+        if view == DVec3::ZERO {
             return Err(("target", "must differ from eye".into()));
         }
-        if up.length() == 0.0 {
+        if view.abs().max_element() < VECTOR_MIN {
+            return Err((
+                "target",
+                format!(
+                    "is {:e} from eye: too close to give a view direction; they must be at \
+                     least {VECTOR_MIN:e} apart",
+                    view.abs().max_element()
+                ),
+            ));
+        }
+        if up == DVec3::ZERO {
             return Err(("up", "must not be the zero vector".into()));
+        }
+        let up_max = up.abs().max_element();
+        if !(VECTOR_MIN..=VECTOR_MAX).contains(&up_max) {
+            return Err((
+                "up",
+                format!(
+                    "{}: its largest component must be within [{VECTOR_MIN:e}, \
+                     {VECTOR_MAX:e}] in magnitude (only its direction counts; beyond, its \
+                     length under- or overflows)",
+                    vec3(up)
+                ),
+            ));
         }
         let w = (-view).normalize();
         let side = up.normalize().cross(w);
@@ -184,4 +228,13 @@ impl Camera {
             DVec4::new(self.eye.x, self.eye.y, self.eye.z, 1.0),
         )
     }
+}
+
+/// A vector as the scene file writes it; very large or small components in exponent form.
+fn vec3(v: DVec3) -> String {
+    let c = |x: f64| match x.abs() {
+        a if a != 0.0 && !(1e-4..1e6).contains(&a) => format!("{x:e}"),
+        _ => format!("{x}"),
+    };
+    format!("[{}, {}, {}]", c(v.x), c(v.y), c(v.z))
 }

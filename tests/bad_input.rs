@@ -131,6 +131,44 @@ fn degenerate_view_and_up_vectors_are_rejected() {
     assert!(e.contains("camera.up"), "{e}");
 }
 
+/// Huge or tiny camera vectors are reported for what they are (the eye at 1e300 used to be
+/// "camera.up: must not be parallel to the view direction"): eye and target beyond the
+/// coordinates the renderer supports, an up whose length under- or overflows, and an eye and
+/// target too close to give a direction, each with what is allowed.
+#[test]
+fn huge_camera_coordinates_are_named_with_the_range_allowed() {
+    for (camera, key, allowed) in [
+        ("eye = [1e300, 0.0, 0.0]", "camera.eye", "within +-1e10"),
+        ("eye = [0.0, 0.0, -2e10]", "camera.eye", "within +-1e10"),
+        (
+            "target = [0.0, 1e12, 0.0]",
+            "camera.target",
+            "within +-1e10",
+        ),
+        (
+            "up = [0.0, 1e300, 0.0]",
+            "camera.up",
+            "within [1e-150, 1e150]",
+        ),
+        (
+            "up = [0.0, 1e-320, 0.0]",
+            "camera.up",
+            "within [1e-150, 1e150]",
+        ),
+        (
+            "eye = [0.0, 0.0, 1e-200]\ntarget = [0.0, 0.0, 0.0]",
+            "camera.target",
+            "at least 1e-150 apart",
+        ),
+    ] {
+        let e = fails(&with(&format!("[camera]\n{camera}")), &[]);
+        assert!(
+            e.contains(key) && e.contains(allowed) && !e.contains("parallel"),
+            "{camera}: {e}"
+        );
+    }
+}
+
 #[test]
 fn missing_files_are_named() {
     let e = fails("[[objects]]\nshape = \"mesh\"\nmesh = \"nope.obj\"\n", &[]);
