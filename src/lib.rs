@@ -68,6 +68,7 @@ pub mod object;
 pub mod output;
 pub mod packet;
 pub mod power;
+pub mod progress;
 pub mod ray;
 pub mod raygen;
 pub mod render;

@@ -119,6 +119,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% tiles, eta {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .with_key("eta", crate::progress::EtaKey::default())
             .progress_chars("=> "),
     );
     let show = opts.progress && std::io::stderr().is_terminal();
