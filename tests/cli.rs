@@ -460,3 +460,67 @@ fn numeric_options_state_their_range() {
         }
     }
 }
+
+/// The options of a subcommand's `--help`: each option's names (`-o`, `--output`), without
+/// `--help` itself.
+fn help_options(sub: &str) -> Vec<Vec<String>> {
+    let o = refshade(&[sub, "--help"]);
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(str::trim_start)
+        .filter(|l| l.starts_with('-'))
+        .map(|l| {
+            let names = l.split("  ").next().unwrap();
+            names
+                .split([',', ' '])
+                .filter(|w| w.starts_with('-'))
+                .map(String::from)
+                .collect::<Vec<_>>()
+        })
+        .filter(|names| !names.iter().any(|n| n == "--help"))
+        .collect()
+}
+
+/// The README's command-line synopsis names exactly the options of each subcommand's
+/// `--help`: every option is in it (by its long or short name), and it names none that
+/// does not exist.
+#[test]
+fn readme_synopsis_matches_the_help() {
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    let section = readme
+        .split("## Command line")
+        .nth(1)
+        .and_then(|s| s.split("```").nth(1))
+        .expect("README.md has a ## Command line section with a synopsis block");
+    for sub in ["render", "export", "bench"] {
+        // The subcommand's lines and their indented continuations, comments left out.
+        let mut flags = Vec::new();
+        let mut inside = false;
+        for line in section.lines() {
+            if line.starts_with("refshade ") {
+                inside = line.split_whitespace().nth(1) == Some(sub);
+            }
+            if inside {
+                let text = line.split('#').next().unwrap();
+                flags.extend(
+                    text.split(|c: char| c.is_whitespace() || "[]|".contains(c))
+                        .filter(|w| w.starts_with('-') && w.len() > 1)
+                        .map(String::from),
+                );
+            }
+        }
+        let options = help_options(sub);
+        for names in &options {
+            assert!(
+                names.iter().any(|n| flags.contains(n)),
+                "README's synopsis of {sub} lacks {names:?}"
+            );
+        }
+        for f in &flags {
+            assert!(
+                options.iter().any(|names| names.contains(f)),
+                "README's synopsis of {sub} names {f}, which {sub} --help does not have"
+            );
+        }
+    }
+}
