@@ -1,6 +1,10 @@
 //! The command line: help, version, the output formats and layers, export, --debug-pixel, and
 //! command-line values overriding the file's.
 
+use refshade::bvh::Traversal;
+use refshade::isa::CpuKernel;
+use refshade::shade_lanes::ShadingKernel;
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -262,12 +266,81 @@ fn bvh_preset_changes_no_pixel_and_a_bad_one_is_named() {
 #[test]
 fn shading_kernel_changes_no_pixel_and_a_bad_one_is_named() {
     // The lanes compute the scalar path's operations (src/shade_lanes.rs); a kernel the CPU
-    // lacks falls back to the portable lanes.
-    changes_no_pixel(
-        "--shading",
-        &["scalar", "auto", "portable", "avx2", "avx512"],
-        "sse9",
-    );
+    // lacks is refused (a_kernel_this_cpu_lacks_is_refused_naming_what_it_runs).
+    let mut values = vec!["scalar", "auto"];
+    let lanes = refshade::isa::exercised("cli --shading", &ShadingKernel::ALL[1..]);
+    values.extend(lanes.iter().map(|k| k.name()));
+    changes_no_pixel("--shading", &values, "sse9");
+}
+
+/// A kernel named on the command line that this CPU lacks is bad input: exit 2 before any
+/// work, with a message naming the features missing and the kernels that run, for `render
+/// --shading`, `bench --shading` and `bench --traversal`. On a CPU that runs every kernel
+/// there is nothing to refuse, and the test checks instead that each is accepted; it says
+/// on stderr which case ran.
+#[test]
+fn a_kernel_this_cpu_lacks_is_refused_naming_what_it_runs() {
+    let scene = tmp("kernels.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\nwidth = 8\nheight = 8\n[[objects]]\nshape = \"teapot\"\n",
+    )
+    .unwrap();
+    let scene = scene.to_str().unwrap();
+    let (mut refused, mut accepted) = (Vec::new(), Vec::new());
+    let mut check =
+        |flag: &str, name: &str, lacking: Option<&str>, runs: Vec<&str>, args: &[&str]| {
+            let out = tmp(&format!("kernel-{name}.png"));
+            let mut all = args.to_vec();
+            all.extend([flag, name]);
+            if args[0] == "render" {
+                all.extend(["-o", out.to_str().unwrap(), "--quiet"]);
+            }
+            let o = refshade(&all);
+            let err = String::from_utf8_lossy(&o.stderr);
+            match lacking {
+                Some(features) => {
+                    assert_eq!(o.status.code(), Some(2), "{all:?}: {err}");
+                    let want = format!(
+                        "{flag} {name}: this CPU has no {features}; it runs: {}",
+                        runs.join(", ")
+                    );
+                    assert!(err.contains(&want), "{all:?}: {err}\nwanted: {want}");
+                    assert!(o.stdout.is_empty(), "{all:?} did work before refusing");
+                    assert!(!out.exists(), "{all:?} wrote {}", out.display());
+                    refused.push(format!("{args0} {flag} {name}", args0 = args[0]));
+                }
+                None => {
+                    assert!(o.status.success(), "{all:?}: {err}");
+                    accepted.push(format!("{args0} {flag} {name}", args0 = args[0]));
+                }
+            }
+        };
+    let bench = ["bench", "--scene", scene, "--runs", "1", "--no-process"];
+    for k in ShadingKernel::ALL {
+        let runs = refshade::isa::runs(&ShadingKernel::ALL);
+        check(
+            "--shading",
+            k.name(),
+            k.lacking(),
+            runs.clone(),
+            &["render", scene],
+        );
+        check("--shading", k.name(), k.lacking(), runs, &bench);
+    }
+    for t in Traversal::ALL {
+        let runs = refshade::isa::runs(&Traversal::ALL[1..]);
+        check("--traversal", t.name(), t.lacking(), runs, &bench);
+    }
+    let said = if refused.is_empty() {
+        format!(
+            "this CPU runs every kernel: each accepted ({})",
+            accepted.join(", ")
+        )
+    } else {
+        format!("refused as this CPU lacks them: {}", refused.join(", "))
+    };
+    let _ = writeln!(std::io::stderr(), "kernels: cli requested kernels: {said}");
 }
 
 /// Renders the default scene with `flag` set to each of `values` (the first is the reference)
@@ -336,4 +409,213 @@ fn bench_rows_mark_what_was_not_measured() {
         "{row}"
     );
     assert_eq!(&cells[8..11], ["-", "-", "-"], "{row}");
+}
+
+/// An output that cannot be created is bad input found before any work (exit 2, naming the
+/// path and why): a missing directory, a file where the directory should be, a directory as
+/// the name, an unknown extension. A render of the default scene at 256 spp takes minutes on
+/// two cores, so a check made only after rendering would not end within the test's patience
+/// and would exit 1 ("cannot write the image"). Nothing is left behind.
+#[test]
+fn an_output_that_cannot_be_created_is_refused_before_rendering() {
+    let dir = tmp("outputs");
+    std::fs::create_dir_all(&dir).unwrap();
+    let missing = dir.join("nodir").join("x.png");
+    let under_a_file = PathBuf::from("Cargo.toml").join("x.png");
+    let a_directory = dir.join("a.png");
+    std::fs::create_dir_all(&a_directory).unwrap();
+    let unknown = dir.join("x.tiff");
+    for (out, why) in [
+        (&missing, "does not exist"),
+        (&under_a_file, "is not a directory"),
+        (&a_directory, "is a directory"),
+        (&unknown, "must end in .exr or .png"),
+    ] {
+        let start = std::time::Instant::now();
+        let o = refshade(&[
+            "render",
+            "scenes/default.toml",
+            "-o",
+            out.to_str().unwrap(),
+            "--spp",
+            "256",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{}: {err}", out.display());
+        assert!(
+            err.contains(&out.display().to_string()) && err.contains(why),
+            "{}: {err}",
+            out.display()
+        );
+        // The default scene's load and BVH build take well under a second; its render at
+        // 256 spp takes minutes.
+        const BEFORE_RENDERING: std::time::Duration = std::time::Duration::from_secs(10);
+        assert!(start.elapsed() < BEFORE_RENDERING, "{}", out.display());
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(left, [a_directory], "files left behind");
+    let o = refshade(&[
+        "bench",
+        "--scene",
+        "scenes/default.toml",
+        "-o",
+        missing.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "bench -o");
+    assert!(o.stdout.is_empty(), "bench ran before refusing its output");
+}
+
+/// `bench --only` with a name no benchmark scene has is bad input listing the names (it
+/// used to print an empty table, exit 0); the bench finds its scenes from any working
+/// directory (the default `--root` is the source tree), and a `--root` without them is bad
+/// input saying what to give.
+#[test]
+fn bench_names_its_scenes_and_finds_them_from_anywhere() {
+    let o = refshade(&["bench", "--only", "nosuchscene", "--no-process"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    for name in refshade::bench::CASES.iter().map(|c| c.name) {
+        assert!(err.contains(name), "{name} not listed: {err}");
+    }
+    assert!(o.stdout.is_empty());
+
+    let elsewhere = tmp("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let run_in = |dir: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "--only",
+            "multi_light_ref",
+            "--runs",
+            "1",
+            "--no-process",
+        ];
+        args.extend(extra);
+        Command::new(env!("CARGO_BIN_EXE_refshade"))
+            .args(&args)
+            .current_dir(dir)
+            .output()
+            .unwrap()
+    };
+    let o = run_in(&elsewhere, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("| multi_light_ref |"));
+
+    let o = run_in(&elsewhere, &["--root", "."]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("give --root the directory of the refshade repository"),
+        "{err}"
+    );
+}
+
+/// Every numeric option states its real range in one message, for a negative number (as
+/// `--spp -3` and `--spp=-3`, neither getting clap's "use '-- -3'" tip), zero where it is not
+/// allowed and one past the top; exit 2.
+#[test]
+fn numeric_options_state_their_range() {
+    let side = refshade::camera::MAX_IMAGE_SIDE.to_string();
+    let u32_max = u32::MAX.to_string();
+    let render = ["render", "scenes/default.toml"];
+    let bench = ["bench", "--scene", "scenes/default.toml", "--no-process"];
+    let cases: [(&[&str], &str, &str, &str); 11] = [
+        (&render, "--spp", "1", &u32_max),
+        (&render, "--width", "1", &side),
+        (&render, "--height", "1", &side),
+        (&render, "--threads", "1", "1024"),
+        (&render, "--tile-size", "1", &side),
+        (&render, "--seed", "0", "18446744073709551615"),
+        (&bench, "--runs", "1", "10000"),
+        (&bench, "--threads", "1", "1024"),
+        (&bench, "--spp", "1", &u32_max),
+        (&bench, "--width", "1", &side),
+        (&bench, "--height", "1", &side),
+    ];
+    for (cmd, flag, lo, hi) in cases {
+        let want = format!("must be an integer in [{lo}, {hi}]");
+        let below = (lo.parse::<u128>().unwrap() as i128 - 1).to_string();
+        let above = (hi.parse::<u128>().unwrap() + 1).to_string();
+        let mut tries = vec![vec![flag.to_string(), "-3".into()]];
+        tries.push(vec![format!("{flag}=-3")]);
+        tries.push(vec![flag.to_string(), below]);
+        tries.push(vec![flag.to_string(), above]);
+        tries.push(vec![flag.to_string(), "2.5".into()]);
+        for t in tries {
+            let mut args: Vec<&str> = cmd.to_vec();
+            args.extend(t.iter().map(String::as_str));
+            let o = refshade(&args);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+            assert!(err.contains(&want), "{args:?}: {err}\nwanted: {want}");
+            assert!(!err.contains("tip:"), "{args:?}: {err}");
+        }
+    }
+}
+
+/// The options of a subcommand's `--help`: each option's names (`-o`, `--output`), without
+/// `--help` itself.
+fn help_options(sub: &str) -> Vec<Vec<String>> {
+    let o = refshade(&[sub, "--help"]);
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(str::trim_start)
+        .filter(|l| l.starts_with('-'))
+        .map(|l| {
+            let names = l.split("  ").next().unwrap();
+            names
+                .split([',', ' '])
+                .filter(|w| w.starts_with('-'))
+                .map(String::from)
+                .collect::<Vec<_>>()
+        })
+        .filter(|names| !names.iter().any(|n| n == "--help"))
+        .collect()
+}
+
+/// The README's command-line synopsis names exactly the options of each subcommand's
+/// `--help`: every option is in it (by its long or short name), and it names none that
+/// does not exist.
+#[test]
+fn readme_synopsis_matches_the_help() {
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    let section = readme
+        .split("## Command line")
+        .nth(1)
+        .and_then(|s| s.split("```").nth(1))
+        .expect("README.md has a ## Command line section with a synopsis block");
+    for sub in ["render", "export", "bench"] {
+        // The subcommand's lines and their indented continuations, comments left out.
+        let mut flags = Vec::new();
+        let mut inside = false;
+        for line in section.lines() {
+            if line.starts_with("refshade ") {
+                inside = line.split_whitespace().nth(1) == Some(sub);
+            }
+            if inside {
+                let text = line.split('#').next().unwrap();
+                flags.extend(
+                    text.split(|c: char| c.is_whitespace() || "[]|".contains(c))
+                        .filter(|w| w.starts_with('-') && w.len() > 1)
+                        .map(String::from),
+                );
+            }
+        }
+        let options = help_options(sub);
+        for names in &options {
+            assert!(
+                names.iter().any(|n| flags.contains(n)),
+                "README's synopsis of {sub} lacks {names:?}"
+            );
+        }
+        for f in &flags {
+            assert!(
+                options.iter().any(|names| names.contains(f)),
+                "README's synopsis of {sub} names {f}, which {sub} --help does not have"
+            );
+        }
+    }
 }
