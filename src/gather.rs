@@ -480,7 +480,6 @@ mod tests {
     }
 
     #[test]
-    #[should_panic]
     #[cfg(target_arch = "x86_64")]
     fn an_avx512_gather_past_the_table_panics() {
         #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
@@ -492,11 +491,12 @@ mod tests {
             g.vec3s(&[Vec3::ONE; 4], &i);
         }
         use crate::isa::{Isa, exercised};
+        // On a CPU without AVX-512 the test is reported as skipped (by `exercised`), not passed
+        // by a panic of its own.
         if exercised("gather AVX-512 bounds", &[Isa::Avx512]) == [Isa::Avx512] {
             // SAFETY: as above.
-            unsafe { run() };
-        } else {
-            panic!("no AVX-512: nothing to test");
+            let outcome = std::panic::catch_unwind(|| unsafe { run() });
+            assert!(outcome.is_err(), "an index past the table must panic");
         }
     }
 }
