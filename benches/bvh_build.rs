@@ -5,7 +5,7 @@
 mod common;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use refshade::bvh::{BuildQuality, Bvh};
+use refshade::accel::bvh::{BuildQuality, Bvh};
 use std::hint::black_box;
 use std::time::Duration;
 

@@ -9,7 +9,7 @@
 //! specular, shininess 50), its camera hits (4 jittered samples per pixel, in tile batches) traced
 //! once beforehand; then the surface record alone, and the records of a batch followed by their
 //! fragments, as the integrator calls them. The difference of the two is the lighting model.
-//! The same hits through the shading lanes (src/shade_lanes.rs), 16 at a time as the integrator
+//! The same hits through the shading lanes (src/shade/shade_lanes.rs), 16 at a time as the integrator
 //! sends them: `lanes_refine/KERNEL` (the records alone) and `lanes_refine_and_shade/KERNEL`
 //! (records, then colours without shadows), for the best kernel of this CPU and, when that is
 //! avx512, for avx2 as well. Every case reports hits per second.
@@ -20,12 +20,12 @@ mod common;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec4;
-use refshade::integrator::{Counters, trace_batch};
-use refshade::ray::{Hit, HitKey, Ray, Rays};
-use refshade::scene::Scene;
-use refshade::shade_lanes::{self, LANES, ShadingKernel};
-use refshade::shading::fragment;
-use refshade::surface::{Surface, surface};
+use refshade::render::integrator::{Counters, trace_batch};
+use refshade::accel::ray::{Hit, HitKey, Ray, Rays};
+use refshade::scene::resolved::Scene;
+use refshade::shade::shade_lanes::{self, LANES, ShadingKernel};
+use refshade::shade::shading::fragment;
+use refshade::shade::surface::{Surface, surface};
 use std::hint::black_box;
 use std::time::Duration;
 

@@ -1,6 +1,6 @@
 //! Traversal throughput (rays per second) on the ~100k-triangle UV sphere, per traversal
 //! kernel: closest hit and occlusion, coherent camera rays and incoherent rays. Every kernel
-//! returns the same hits (src/packet.rs tests); only the speed differs.
+//! returns the same hits (src/accel/packet.rs tests); only the speed differs.
 //!
 //! `cargo bench --bench traversal`
 //!
@@ -14,9 +14,9 @@ mod common;
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{BenchmarkId, Criterion, Throughput};
 use glam::DVec3;
-use refshade::bvh::{BuildQuality, Traversal};
-use refshade::geometry::Geometry;
-use refshade::ray::{Hit, HitKey, Ray};
+use refshade::accel::bvh::{BuildQuality, Traversal};
+use refshade::accel::geometry::Geometry;
+use refshade::accel::ray::{Hit, HitKey, Ray};
 use std::hint::black_box;
 use std::time::Duration;
 

@@ -1,13 +1,15 @@
 //! The `refshade` command line.
 
+mod cli;
+
 use clap::{Parser, Subcommand};
-use refshade::bvh::BuildQuality;
-use refshade::camera::MAX_IMAGE_SIDE;
-use refshade::error::{Error, Result};
-use refshade::output::{self, Encoding8};
-use refshade::render::{RenderOptions, render};
-use refshade::scene::Scene;
-use refshade::shade_lanes::ShadingKernel;
+use refshade::accel::bvh::BuildQuality;
+use refshade::scene::camera::MAX_IMAGE_SIDE;
+use refshade::base::error::{Error, Result};
+use refshade::film::output::{self, Encoding8};
+use refshade::render::tiles::{RenderOptions, render};
+use refshade::scene::resolved::Scene;
+use refshade::shade::shade_lanes::ShadingKernel;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -192,7 +194,7 @@ fn run_render(a: RenderArgs) -> Result<()> {
     }
     if let Some(xy) = &a.debug_pixel {
         let (x, y) = parse_xy(xy, &scene)?;
-        print!("{}", refshade::debug_pixel::describe(&scene, x, y));
+        print!("{}", refshade::render::debug_pixel::describe(&scene, x, y));
         return Ok(());
     }
     let opts = RenderOptions {
@@ -221,7 +223,7 @@ fn run_render(a: RenderArgs) -> Result<()> {
 fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     let s = &mut scene.settings;
     if let Some(name) = &a.sampler {
-        s.sampler = refshade::sampler::SamplerKind::NAMES
+        s.sampler = refshade::scene::modes::SamplerKind::NAMES
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, k)| *k)
@@ -234,8 +236,8 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     if let Some(spp) = a.spp {
         s.spp = spp;
         // A larger --spp on a scene that used the default centre sampler means "supersample".
-        if spp > 1 && a.sampler.is_none() && s.sampler == refshade::sampler::SamplerKind::Center {
-            s.sampler = refshade::sampler::SamplerKind::Jittered;
+        if spp > 1 && a.sampler.is_none() && s.sampler == refshade::scene::modes::SamplerKind::Center {
+            s.sampler = refshade::scene::modes::SamplerKind::Jittered;
         }
     }
     s.sampler
@@ -284,7 +286,7 @@ fn parse_xy(s: &str, scene: &Scene) -> Result<(u32, u32)> {
 fn run_export(scene: &Path, out: &Path) -> Result<()> {
     output::check_creatable(out)?;
     let scene = Scene::load(scene)?;
-    let json = refshade::export::resolved_json(&scene);
+    let json = refshade::scene::export::resolved_json(&scene);
     let text = serde_json::to_string(&json)
         .map_err(|e| Error::runtime(Some(out), format!("cannot encode JSON: {e}")))?;
     let tmp = out.with_extension("json.partial");
@@ -294,7 +296,7 @@ fn run_export(scene: &Path, out: &Path) -> Result<()> {
 }
 
 fn run_bench(a: BenchArgs) -> Result<()> {
-    let traversal = refshade::bvh::Traversal::choose(&a.traversal)
+    let traversal = refshade::accel::bvh::Traversal::choose(&a.traversal)
         .map_err(|e| Error::usage(format!("--traversal {}: {e}", a.traversal)))?;
     let shading = shading_kernel(&a.shading)?;
     if let Some(out) = &a.output {
@@ -302,7 +304,7 @@ fn run_bench(a: BenchArgs) -> Result<()> {
     }
     let exe = std::env::current_exe()
         .map_err(|e| Error::runtime(None, format!("cannot find this executable: {e}")))?;
-    let opts = refshade::bench::BenchOptions {
+    let opts = cli::bench::BenchOptions {
         root: a.root,
         runs: a.runs,
         threads: a.threads,
@@ -313,14 +315,14 @@ fn run_bench(a: BenchArgs) -> Result<()> {
         vs_mitsuba: a.vs_mitsuba,
         no_process: a.no_process,
         exe,
-        custom: a.scene.map(|scene| refshade::bench::Custom {
+        custom: a.scene.map(|scene| cli::bench::Custom {
             scene,
             spp: a.spp,
             width: a.width,
             height: a.height,
         }),
     };
-    let report = refshade::bench::run(&opts)?;
+    let report = cli::bench::run(&opts)?;
     print!("{report}");
     if let Some(out) = a.output {
         std::fs::write(&out, &report)

@@ -1,7 +1,7 @@
 //! Camera rays at chosen pixels equal directions worked out by hand.
 
 use glam::DVec3;
-use refshade::camera::{Camera, Projection};
+use refshade::scene::camera::{Camera, Projection};
 
 /// f64 rounding of a handful of operations on unit-sized values.
 const TOL: f64 = 1e-12;

@@ -1,9 +1,9 @@
 //! The command line: help, version, the output formats and layers, export, --debug-pixel, and
 //! command-line values overriding the file's.
 
-use refshade::bvh::Traversal;
-use refshade::isa::CpuKernel;
-use refshade::shade_lanes::ShadingKernel;
+use refshade::accel::bvh::Traversal;
+use refshade::base::isa::CpuKernel;
+use refshade::shade::shade_lanes::ShadingKernel;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::Command;
@@ -61,7 +61,7 @@ fn exr_carries_rgba_and_the_requested_layers() {
         "20",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let img = refshade::output::read_exr_rgba(&out).unwrap();
+    let img = refshade::film::output::read_exr_rgba(&out).unwrap();
     assert_eq!(
         (img.width, img.height),
         (20, 12),
@@ -258,17 +258,17 @@ fn png_says_whether_its_values_are_srgb_or_linear() {
 
 #[test]
 fn bvh_preset_changes_no_pixel_and_a_bad_one_is_named() {
-    // The answer of every query is defined by the triangle test alone (src/bvh.rs), so the
+    // The answer of every query is defined by the triangle test alone (src/accel/bvh.rs), so the
     // preset, which only reshapes the tree, must not move a bit of the image.
     changes_no_pixel("--bvh", &["medium", "very_fast", "fast", "slow"], "quick");
 }
 
 #[test]
 fn shading_kernel_changes_no_pixel_and_a_bad_one_is_named() {
-    // The lanes compute the scalar path's operations (src/shade_lanes.rs); a kernel the CPU
+    // The lanes compute the scalar path's operations (src/shade/shade_lanes.rs); a kernel the CPU
     // lacks is refused (a_kernel_this_cpu_lacks_is_refused_naming_what_it_runs).
     let mut values = vec!["scalar", "auto"];
-    let lanes = refshade::isa::exercised("cli --shading", &ShadingKernel::ALL[1..]);
+    let lanes = refshade::base::isa::exercised("cli --shading", &ShadingKernel::ALL[1..]);
     values.extend(lanes.iter().map(|k| k.name()));
     changes_no_pixel("--shading", &values, "sse9");
 }
@@ -318,7 +318,7 @@ fn a_kernel_this_cpu_lacks_is_refused_naming_what_it_runs() {
         };
     let bench = ["bench", "--scene", scene, "--runs", "1", "--no-process"];
     for k in ShadingKernel::ALL {
-        let runs = refshade::isa::runs(&ShadingKernel::ALL);
+        let runs = refshade::base::isa::runs(&ShadingKernel::ALL);
         check(
             "--shading",
             k.name(),
@@ -329,7 +329,7 @@ fn a_kernel_this_cpu_lacks_is_refused_naming_what_it_runs() {
         check("--shading", k.name(), k.lacking(), runs, &bench);
     }
     for t in Traversal::ALL {
-        let runs = refshade::isa::runs(&Traversal::ALL[1..]);
+        let runs = refshade::base::isa::runs(&Traversal::ALL[1..]);
         check("--traversal", t.name(), t.lacking(), runs, &bench);
     }
     let said = if refused.is_empty() {
@@ -472,12 +472,22 @@ fn an_output_that_cannot_be_created_is_refused_before_rendering() {
 /// used to print an empty table, exit 0); the bench finds its scenes from any working
 /// directory (the default `--root` is the source tree), and a `--root` without them is bad
 /// input saying what to give.
+/// The names of the bench's fixed scenes (`refshade bench --only NAME`; README).
+const BENCH_SCENES: [&str; 6] = [
+    "sphere100k",
+    "sphere100k_shadows",
+    "teapot",
+    "translucent",
+    "shadows_ref",
+    "multi_light_ref",
+];
+
 #[test]
 fn bench_names_its_scenes_and_finds_them_from_anywhere() {
     let o = refshade(&["bench", "--only", "nosuchscene", "--no-process"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    for name in refshade::bench::CASES.iter().map(|c| c.name) {
+    for name in BENCH_SCENES {
         assert!(err.contains(name), "{name} not listed: {err}");
     }
     assert!(o.stdout.is_empty());
@@ -518,7 +528,7 @@ fn bench_names_its_scenes_and_finds_them_from_anywhere() {
 /// allowed and one past the top; exit 2.
 #[test]
 fn numeric_options_state_their_range() {
-    let side = refshade::camera::MAX_IMAGE_SIDE.to_string();
+    let side = refshade::scene::camera::MAX_IMAGE_SIDE.to_string();
     let u32_max = u32::MAX.to_string();
     let render = ["render", "scenes/default.toml"];
     let bench = ["bench", "--scene", "scenes/default.toml", "--no-process"];

@@ -8,12 +8,12 @@
 use std::collections::HashMap;
 
 use glam::{DVec3, Vec3};
-use refshade::analytic::{AnalyticKind, AnalyticShape};
-use refshade::bvh::BuildQuality;
-use refshade::geometry::Geometry;
-use refshade::ray::{Hit, HitKey, NO_PRIM, Ray};
-use refshade::transform::Transform;
-use refshade::triangle::{self, TriRay};
+use refshade::accel::analytic::{AnalyticKind, AnalyticShape};
+use refshade::accel::bvh::BuildQuality;
+use refshade::accel::geometry::Geometry;
+use refshade::accel::ray::{Hit, HitKey, NO_PRIM, Ray};
+use refshade::base::transform::Transform;
+use refshade::accel::triangle::{self, TriRay};
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
@@ -23,7 +23,7 @@ struct Rng(u64);
 
 impl Rng {
     fn next_u64(&mut self) -> u64 {
-        let z = refshade::sampler::hash64(self.0);
+        let z = refshade::sample::sampler::hash64(self.0);
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         z
     }

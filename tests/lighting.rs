@@ -1,7 +1,7 @@
 //! The lighting model against values worked out by hand: a quad in z = 0 facing +z, seen
 //! head-on from (0, 0, 3), so the centre pixel's ray hits p = (0, 0, 0) exactly with
 //! n = v = (0, 0, 1). Each expected value below is the OpenGL 2.1 section 2.14.1 formula
-//! written out with this geometry's numbers, independently of src/lighting.rs.
+//! written out with this geometry's numbers, independently of src/shade/lighting.rs.
 
 mod common;
 use common::{rel, render_scene, scene};

@@ -15,7 +15,7 @@
 //! ```
 //!
 //! where kappa, s, ka, kd and ks are the largest over the surfaces the pixel's n x n grid
-//! samples hit (refshade::render::first_surface), La, Ld, Ls the sums over the lights of
+//! samples hit (refshade::render::tiles::first_surface), La, Ld, Ls the sums over the lights of
 //! att_max times the largest channel of the light's Ia, Id, Is, and e the largest spot exponent.
 //!
 //! - (n^2 + 16) u |c|max: Mitsuba sums the n^2 samples of a pixel in float32 (at most
@@ -62,13 +62,13 @@
 #[path = "common/sha256.rs"]
 mod sha256;
 
-use refshade::film::Image;
-use refshade::light::Light;
-use refshade::output::{Encoding8, to_u8};
-use refshade::render::{RenderOptions, render};
-use refshade::sampler::SamplerKind;
-use refshade::scene::Scene;
-use refshade::shading::ShadingMode;
+use refshade::film::film::Image;
+use refshade::scene::light::Light;
+use refshade::film::output::{Encoding8, to_u8};
+use refshade::render::tiles::{RenderOptions, render};
+use refshade::scene::modes::SamplerKind;
+use refshade::scene::resolved::Scene;
+use refshade::scene::modes::ShadingMode;
 use serde_json::Value;
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -364,7 +364,7 @@ impl Bound {
 }
 
 /// D dn / h of a Phong-shaded triangle seen from `origin` (see the module doc).
-fn triangle_kappa(c: &refshade::surface::Corners, origin: glam::DVec3) -> f64 {
+fn triangle_kappa(c: &refshade::shade::surface::Corners, origin: glam::DVec3) -> f64 {
     let (p, n) = (c.p, c.n);
     let area2 = (p[1] - p[0]).cross(p[2] - p[0]).length();
     let longest = (0..3)
@@ -391,7 +391,7 @@ fn pixel_hits(scene: &Scene, grid_n: u32) -> Vec<PixelHits> {
             for k in 0..spp {
                 let (dx, dy) = SamplerKind::Grid.offset(x, y, k, spp, 0);
                 let ray = cam.ray(x as f64 + dx, y as f64 + dy);
-                let Some(s) = refshade::render::first_surface(scene, &ray) else {
+                let Some(s) = refshade::render::tiles::first_surface(scene, &ray) else {
                     continue;
                 };
                 let obj = &scene.objects[s.object as usize];

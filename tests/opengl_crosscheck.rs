@@ -19,11 +19,11 @@
 //! results/opengl/: one PNG per entry (OpenGL | refshade | difference) and README.md with the
 //! table and the clamp and highlight findings.
 
-use refshade::film::{Channel, Image};
-use refshade::output::{Encoding8, rgba8};
-use refshade::render::{RenderOptions, render};
-use refshade::sampler::SamplerKind;
-use refshade::scene::Scene;
+use refshade::film::film::{Channel, Image};
+use refshade::film::output::{Encoding8, rgba8};
+use refshade::render::tiles::{RenderOptions, render};
+use refshade::scene::modes::SamplerKind;
+use refshade::scene::resolved::Scene;
 use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -4,12 +4,13 @@
 //! non-square images and any seed.
 
 use glam::DVec3;
-use refshade::camera::{Camera, Projection};
-use refshade::camera_rays::CameraRays;
-use refshade::isa::CpuKernel;
-use refshade::ray::Ray;
-use refshade::raygen::{Kernel, MAX_GROUP, RayGen};
-use refshade::sampler::{SamplerKind, uniform_stream};
+use refshade::scene::camera::{Camera, Projection};
+use refshade::accel::camera_rays::CameraRays;
+use refshade::base::isa::CpuKernel;
+use refshade::accel::ray::Ray;
+use refshade::sample::raygen::{Kernel, MAX_GROUP, RayGen};
+use refshade::sample::sampler::uniform_stream;
+use refshade::scene::modes::SamplerKind;
 
 /// Samples per pixel tried: squares for the grid samplers, and 5 and 20 (a last group of 4
 /// samples after 16) where the sampler allows them.
@@ -147,7 +148,7 @@ fn check_kernel(kernel: Kernel) -> usize {
 /// Runs the check if the CPU has the kernel; says on stderr which ran and which did not.
 fn check_if_available(kernel: Kernel) {
     let test = format!("raygen {}", kernel.name());
-    for k in refshade::isa::exercised(&test, &[kernel]) {
+    for k in refshade::base::isa::exercised(&test, &[kernel]) {
         let n = check_kernel(k);
         assert!(n > 1_000_000, "only {n} rays compared");
     }

@@ -1,15 +1,15 @@
-//! The f64 shading lanes (src/shade_lanes.rs) against the scalar shading path, their oracle:
+//! The f64 shading lanes (src/shade/shade_lanes.rs) against the scalar shading path, their oracle:
 //! every scene of the repository and a stress scene, rendered with each lane kernel this CPU
 //! runs, must give the scalar path's pixels bit for bit.
 
 mod common;
 
-use refshade::camera_rays::CameraRays;
-use refshade::film::Image;
-use refshade::ray::Rays;
-use refshade::sampler::SamplerKind;
-use refshade::scene::Scene;
-use refshade::shade_lanes::{self, ShadingKernel};
+use refshade::accel::camera_rays::CameraRays;
+use refshade::film::film::Image;
+use refshade::accel::ray::Rays;
+use refshade::scene::modes::SamplerKind;
+use refshade::scene::resolved::Scene;
+use refshade::shade::shade_lanes::{self, ShadingKernel};
 use std::path::Path;
 
 /// Size and samples of the comparison renders: small enough for ~60 scenes x 4 kernels in a
@@ -32,7 +32,7 @@ fn render(scene: &mut Scene, kernel: ShadingKernel) -> Vec<u32> {
 fn check(scene: &mut Scene, what: &str) -> usize {
     let oracle = render(scene, ShadingKernel::Scalar);
     let mut ran = 0;
-    for k in refshade::isa::exercised("shade_lanes images", &ShadingKernel::ALL[1..]) {
+    for k in refshade::base::isa::exercised("shade_lanes images", &ShadingKernel::ALL[1..]) {
         let got = render(scene, k);
         let differ = got.iter().zip(&oracle).filter(|(a, b)| a != b).count();
         assert_eq!(
@@ -234,11 +234,11 @@ fn unavailable_kernel_falls_back_to_the_portable_lanes() {
 /// hides a 1-ulp change in many pixels): every hit of a grid of rays through each scene of
 /// `dirs`, in chunks as the integrator sends them, with shadow factors that differ per light.
 fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
-    use refshade::integrator::shadow_ray;
-    use refshade::ray::{HitKey, Ray};
-    use refshade::shading;
-    use refshade::shadow_lanes;
-    use refshade::surface::surface;
+    use refshade::render::integrator::shadow_ray;
+    use refshade::accel::ray::{HitKey, Ray};
+    use refshade::shade::shading;
+    use refshade::shade::shadow_lanes;
+    use refshade::shade::surface::surface;
     let cam = scene.camera.clone();
     let mut rays = Vec::new();
     let mut hits = Vec::new();
@@ -257,7 +257,7 @@ fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
     let camera = CameraRays::from_rays(&rays).expect("camera rays from one eye");
     let n_lights = scene.lights.len();
     let vis_of = |ray: u32, l: usize| ((ray as usize + 3 * l) % 5) as f64 / 4.0;
-    for k in refshade::isa::exercised("shade_lanes hits", &ShadingKernel::ALL[1..]) {
+    for k in refshade::base::isa::exercised("shade_lanes hits", &ShadingKernel::ALL[1..]) {
         for chunk in hits.chunks(shade_lanes::LANES) {
             let layer: Vec<_> = chunk.iter().map(|&(_, h)| h).collect();
             let items: Vec<_> = (0..chunk.len() as u32)
@@ -290,8 +290,8 @@ fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
                     c.to_array().map(f64::to_bits) == colors[lane].to_array().map(f64::to_bits);
                 assert!(same, "{ctx}: colour {} vs scalar {c}", colors[lane]);
             }
-            // The shadow rays of the lanes (src/shadow_lanes.rs) against `shadow_ray`.
-            let cull = scene.settings.back_faces == refshade::shading::BackFaces::Cull;
+            // The shadow rays of the lanes (src/shade/shadow_lanes.rs) against `shadow_ray`.
+            let cull = scene.settings.back_faces == refshade::scene::modes::BackFaces::Cull;
             for light in &scene.lights {
                 let got = shadow_lanes::shadow_rays(k, scene, &sl, light, cull);
                 for (lane, &(r, hit)) in chunk.iter().enumerate() {

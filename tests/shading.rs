@@ -10,9 +10,9 @@
 mod common;
 use common::scene;
 use glam::{DMat4, DVec2, DVec3, DVec4, Vec4Swizzles};
-use refshade::film::{Channel, Image};
-use refshade::render::{RenderOptions, render};
-use refshade::scene::{Body, Scene};
+use refshade::film::film::{Channel, Image};
+use refshade::render::tiles::{RenderOptions, render};
+use refshade::scene::resolved::{Body, Scene};
 
 /// The bound. The oracle and refshade evaluate the same f64 formulas on the same f32
 /// vertices; what separates them is the f32 storage of the pixel (6e-8 relative) and rounding in
@@ -355,11 +355,11 @@ fn gouraud_equals_phong_at_the_vertices() {
         let centroid = (0..3).map(|i| mesh.corners(0)[i].as_dvec3()).sum::<DVec3>() / 3.0;
         // Aim just inside the corner so the ray surely hits this triangle.
         let aim = target + 1e-9 * (centroid - target);
-        let ray = refshade::ray::Ray::new(s_g.camera.eye, aim - s_g.camera.eye);
-        let sg = refshade::render::first_surface(&s_g, &ray).unwrap();
-        let sp = refshade::render::first_surface(&s_p, &ray).unwrap();
-        let g = refshade::shading::fragment(&s_g, &sg, &|_| 1.0);
-        let p = refshade::shading::fragment(&s_p, &sp, &|_| 1.0);
+        let ray = refshade::accel::ray::Ray::new(s_g.camera.eye, aim - s_g.camera.eye);
+        let sg = refshade::render::tiles::first_surface(&s_g, &ray).unwrap();
+        let sp = refshade::render::tiles::first_surface(&s_p, &ray).unwrap();
+        let g = refshade::shade::shading::fragment(&s_g, &sg, &|_| 1.0);
+        let p = refshade::shade::shading::fragment(&s_p, &sp, &|_| 1.0);
         // 1e-9 of the way into the triangle: the colours differ by about 1e-9 times their
         // gradient (shininess 200 across a unit triangle), far below 1e-6.
         assert!(
@@ -389,7 +389,7 @@ fn perspective_correct_weights_are_3d_barycentrics() {
     let area = |a: DVec2, b: DVec2, c: DVec2| (b - a).perp_dot(c - a);
     for (x, y) in [(50.5, 50.5), (40.5, 60.5), (57.25, 45.75)] {
         let ray = s.camera.ray(x, y);
-        let surf = refshade::render::first_surface(&s, &ray).unwrap();
+        let surf = refshade::render::tiles::first_surface(&s, &ray).unwrap();
         let (q, _) = project(surf.p);
         let total = area(scr[0].0, scr[1].0, scr[2].0);
         let b = [

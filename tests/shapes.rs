@@ -5,11 +5,11 @@
 use std::collections::{HashMap, HashSet};
 use std::f64::consts::PI;
 
-use refshade::mesh::Mesh;
-use refshade::shapes::{
+use refshade::scene::mesh::Mesh;
+use refshade::scene::shapes::{
     TORUS_MAJOR_RADIUS, TORUS_MINOR_RADIUS, box_shape, cylinder, tess_sphere, torus,
 };
-use refshade::teapot::teapot;
+use refshade::scene::teapot::teapot;
 
 /// A unit f64 normal rounded to f32 has each component within 2^-24 relative, so its length
 /// is within about 1e-7 of 1; 1e-6 leaves a margin.

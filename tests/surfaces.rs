@@ -3,7 +3,7 @@
 
 mod common;
 use common::{rel, render_scene, scene};
-use refshade::render::{RenderOptions, render};
+use refshade::render::tiles::{RenderOptions, render};
 
 /// Pixels are f32 after f64 arithmetic: 6e-8 relative rounding, with margin.
 const TOL: f64 = 1e-6;
@@ -199,7 +199,7 @@ material = "m"
     let mut differing = 0;
     for (x, y) in [(20, 20), (20, 10), (12, 30), (28, 30), (20, 33)] {
         let ray = scenes[0].camera.ray(x as f64 + 0.5, y as f64 + 0.5);
-        let b = refshade::render::first_surface(&scenes[0], &ray)
+        let b = refshade::render::tiles::first_surface(&scenes[0], &ray)
             .unwrap()
             .bary;
         let bright = b.x + b.y;
@@ -236,7 +236,7 @@ material = "m"
 "#;
     let s = scene(text);
     let img = render(&s, &RenderOptions::default()).unwrap().0;
-    let refshade::film::Channel::U32(ids) = &img.layers[0].channels[0].1 else {
+    let refshade::film::film::Channel::U32(ids) = &img.layers[0].channels[0].1 else {
         panic!()
     };
     let mut colour = std::collections::HashMap::new();
@@ -283,7 +283,7 @@ translate = [3.0, 0.0, 0.0]
         (p1.truncate() - glam::DVec3::new(2.0, 0.0, 0.0)).length() < 1e-12,
         "{p1}"
     );
-    let refshade::light::Light::Spot { cone, .. } = s.lights[1] else {
+    let refshade::scene::light::Light::Spot { cone, .. } = s.lights[1] else {
         panic!()
     };
     assert!((cone.direction - glam::DVec3::X).length() < 1e-12);
@@ -357,7 +357,7 @@ translate = {translate}
 
 #[test]
 fn scene_keys_choose_vertex_normal_weighting_and_crease() {
-    use refshade::scene::Body;
+    use refshade::scene::resolved::Body;
     let normals_of = |extra: &str| {
         let s = scene(&format!(
             "[[objects]]\nshape = \"box\"\ntessellation = 1\nrecompute_normals = true\n{extra}\n"

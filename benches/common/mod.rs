@@ -2,16 +2,16 @@
 #![allow(dead_code)]
 
 use glam::{DVec3, Vec3};
-use refshade::camera::{Camera, Projection};
-use refshade::ray::Ray;
+use refshade::scene::camera::{Camera, Projection};
+use refshade::accel::ray::Ray;
 
 /// `tess_sphere(n)` has 4 n (n - 1) triangles: n = 158 gives 99,224 (the headline ~100k).
 pub const HEADLINE_N: u32 = 158;
 
 /// The triangles of the unit UV sphere `tess_sphere(n)`.
 pub fn sphere(n: u32) -> Vec<[Vec3; 3]> {
-    let mesh = refshade::shapes::tess_sphere(n).expect("sphere");
-    refshade::object::triangles(&mesh).collect()
+    let mesh = refshade::scene::shapes::tess_sphere(n).expect("sphere");
+    refshade::scene::object::triangles(&mesh).collect()
 }
 
 /// The headline camera: distance 4 on +z, vertical fov 40 degrees.
@@ -30,7 +30,7 @@ pub fn camera(width: u32, height: u32) -> Camera {
 }
 
 /// Pixel-centre camera rays in the renderer's batches: 16 x 16 tiles, each tile's rays in
-/// 4 x 4 pixel blocks (src/render.rs).
+/// 4 x 4 pixel blocks (src/render/tiles.rs).
 pub fn camera_batches(cam: &Camera) -> Vec<Vec<Ray>> {
     let ts = 16;
     let mut batches = Vec::new();
@@ -54,7 +54,7 @@ pub fn camera_batches(cam: &Camera) -> Vec<Vec<Ray>> {
     batches
 }
 
-/// The renderer's batches at 16 or more samples per pixel (src/render.rs): 4 x 4 pixel blocks,
+/// The renderer's batches at 16 or more samples per pixel (src/render/tiles.rs): 4 x 4 pixel blocks,
 /// each pixel's 16 samples (uniform in the pixel) consecutive, over the pixels `x0..x0 + w`,
 /// `y0..y0 + h` of `cam`'s image.
 pub fn sample_batches(cam: &Camera, (x0, y0): (u32, u32), (w, h): (u32, u32)) -> Vec<Vec<Ray>> {
@@ -76,7 +76,7 @@ pub fn sample_batches(cam: &Camera, (x0, y0): (u32, u32), (w, h): (u32, u32)) ->
     batches
 }
 
-pub use refshade::sampler::uniform_stream as rng;
+pub use refshade::sample::sampler::uniform_stream as rng;
 
 /// Incoherent rays: origins uniform in [-1.5, 1.5]^3, directions uniform on the sphere, in
 /// batches of 256 (the size of a tile's batch).

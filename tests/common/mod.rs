@@ -1,9 +1,9 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use refshade::film::Image;
-use refshade::render::{RenderOptions, render};
-use refshade::scene::Scene;
+use refshade::film::film::Image;
+use refshade::render::tiles::{RenderOptions, render};
+use refshade::scene::resolved::Scene;
 use std::path::Path;
 
 /// A scene from TOML text; relative paths resolve against tests/.

@@ -63,7 +63,7 @@ SAMPLERS = ('stratified_grid', 'independent')
 # Half-size of the rectangle standing in for an unbounded plane, in units of the eye's
 # distance to the plane (see unbounded_plane_rectangle).
 PLANE_HALF_SIZE_PER_EYE_HEIGHT = 1e6
-# refshade's render.max_depth default (src/scene.rs DEFAULT_MAX_DEPTH), for exports without the key.
+# refshade's render.max_depth default (src/scene/resolved.rs DEFAULT_MAX_DEPTH), for exports without the key.
 REFSHADE_DEFAULT_MAX_DEPTH = 64
 
 
@@ -407,7 +407,7 @@ def build_scene(doc, spp, sampler, seed, moments=False):
                            'shading mode (Mitsuba interpolates normals, i.e. "phong")'})
         else:
             # refshade shades analytic shapes per sample with their exact normal in every mode
-            # (src/shading.rs), which is what Mitsuba does; only meshes distinguish the modes.
+            # (src/shade/shading.rs), which is what Mitsuba does; only meshes distinguish the modes.
             shading = _choice(obj, 'shading', path, {'flat', 'faceted', 'gouraud', 'phong'})
         bsdf_props = {'type': 'gl_material', 'specular_model': specular_model,
                       'two_sided': back_faces == 'two_sided', 'eye': eye.tolist()}

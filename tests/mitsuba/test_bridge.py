@@ -467,7 +467,7 @@ def _right_half(z, mat, name):
 
 
 def test_premultiplied_compositing_over_the_background():
-    # refshade (src/integrator.rs): a surface of colour c, alpha a adds T a c and leaves
+    # refshade (src/render/integrator.rs): a surface of colour c, alpha a adds T a c and leaves
     # T (1 - a); the background adds T b_a b_rgb; alpha = 1 - T + T b_a.
     cam = camera(eye=(0, 0, 5), width=8, height=4, ortho_height=4.0)
     bg = np.array([0.1, 0.2, 0.3])

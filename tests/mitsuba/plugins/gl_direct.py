@@ -1,7 +1,7 @@
 """`gl_direct`: OpenGL's local illumination at the surfaces a camera ray sees, every light summed.
 
 Source: OpenGL 2.1 specification, section 2.14.1 ("Lighting"), as restated in
-tests/bridge/README.md; compositing and shadows as refshade's src/integrator.rs defines them.
+tests/bridge/README.md; compositing and shadows as refshade's src/render/integrator.rs defines them.
 At a surface point p, with v = normalize(eye - p) (gl_material's parameter eye):
 
   c = e + a_global k_a
