@@ -20,8 +20,10 @@ mod common;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec4;
-use refshade::render::integrator::{Counters, trace_batch};
-use refshade::accel::ray::{Hit, HitKey, Ray, Rays};
+use refshade::accel::batch::Rays;
+use refshade::accel::ray::{Hit, HitKey, Ray};
+use refshade::accel::traversal::Traversal;
+use refshade::render::integrator::{Counters, Kernels, trace_batch};
 use refshade::scene::resolved::Scene;
 use refshade::shade::shade_lanes::{self, LANES, ShadingKernel};
 use refshade::shade::shading::fragment;
@@ -92,7 +94,13 @@ fn shade_all(scene: &Scene, batches: &[Vec<Ray>], out: &mut Vec<DVec4>) -> Count
     let mut counters = Counters::default();
     for rays in batches {
         out.resize(rays.len(), DVec4::ZERO);
-        trace_batch(scene, rays, &mut out[..rays.len()], &mut counters);
+        trace_batch(
+            scene,
+            Kernels::default(),
+            rays,
+            &mut out[..rays.len()],
+            &mut counters,
+        );
         black_box(&out);
     }
     counters
@@ -142,7 +150,9 @@ fn headline_hits() -> (Scene, Vec<Vec<(Ray, Hit)>>) {
                 .collect();
             let mut hits = vec![Hit::MISS; rays.len()];
             let keys = vec![HitKey::START; rays.len()];
-            scene.geometry.intersect_batch(&rays, &keys, &mut hits);
+            scene
+                .geometry
+                .intersect_batch(Traversal::Auto, &rays, &keys, &mut hits);
             batches.push(
                 rays.into_iter()
                     .zip(hits)

@@ -14,9 +14,10 @@ mod common;
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{BenchmarkId, Criterion, Throughput};
 use glam::DVec3;
-use refshade::accel::bvh::{BuildQuality, Traversal};
+use refshade::accel::bvh::BuildQuality;
 use refshade::accel::geometry::Geometry;
 use refshade::accel::ray::{Hit, HitKey, Ray};
+use refshade::accel::traversal::Traversal;
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -30,7 +31,7 @@ fn kernels() -> Vec<Traversal> {
     v
 }
 
-fn closest(g: &Geometry, batches: &[Vec<Ray>]) {
+fn closest(g: &Geometry, t: Traversal, batches: &[Vec<Ray>]) {
     let mut hits = Vec::new();
     let mut keys = Vec::new();
     for rays in batches {
@@ -38,12 +39,12 @@ fn closest(g: &Geometry, batches: &[Vec<Ray>]) {
         hits.resize(rays.len(), Hit::MISS);
         keys.clear();
         keys.resize(rays.len(), HitKey::START);
-        g.intersect_batch(rays, &keys, &mut hits);
+        g.intersect_batch(t, rays, &keys, &mut hits);
         black_box(&hits);
     }
 }
 
-fn occluded(g: &Geometry, batches: &[Vec<Ray>]) {
+fn occluded(g: &Geometry, t: Traversal, batches: &[Vec<Ray>]) {
     let mut out = Vec::new();
     let mut keys = Vec::new();
     for rays in batches {
@@ -51,7 +52,7 @@ fn occluded(g: &Geometry, batches: &[Vec<Ray>]) {
         out.resize(rays.len(), false);
         keys.clear();
         keys.resize(rays.len(), HitKey::START);
-        g.occluded_batch(rays, &keys, &mut out);
+        g.occluded_batch(t, rays, &keys, &mut out);
         black_box(&out);
     }
 }
@@ -63,7 +64,12 @@ fn shadow_batches(g: &Geometry, cam: &[Vec<Ray>]) -> Vec<Vec<Ray>> {
     cam.iter()
         .map(|rays| {
             let mut hits = vec![Hit::MISS; rays.len()];
-            g.intersect_batch(rays, &vec![HitKey::START; rays.len()], &mut hits);
+            g.intersect_batch(
+                Traversal::Auto,
+                rays,
+                &vec![HitKey::START; rays.len()],
+                &mut hits,
+            );
             rays.iter()
                 .zip(&hits)
                 .filter(|(_, h)| h.is_hit())
@@ -84,7 +90,7 @@ fn shadow_batches(g: &Geometry, cam: &[Vec<Ray>]) -> Vec<Vec<Ray>> {
 
 fn traversal<M: Measurement>(c: &mut Criterion<M>) {
     let tris = common::sphere(common::HEADLINE_N);
-    let mut geo = Geometry::new(&tris, Vec::new(), BuildQuality::Medium).unwrap();
+    let geo = Geometry::new(&tris, Vec::new(), BuildQuality::Medium).unwrap();
     let cam = common::camera_batches(&common::camera(512, 512));
     // 16 samples per pixel over 128 x 128 pixels of the headline image, from its centre to
     // past the sphere's right edge (x 441): the packets of the 16- and 64-spp rows.
@@ -98,7 +104,6 @@ fn traversal<M: Measurement>(c: &mut Criterion<M>) {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(3));
     for t in kernels() {
-        geo.set_traversal(t);
         for (name, batches) in [
             ("camera", &cam),
             ("samples16", &samples),
@@ -106,14 +111,14 @@ fn traversal<M: Measurement>(c: &mut Criterion<M>) {
         ] {
             g.throughput(Throughput::Elements(count(batches)));
             g.bench_function(BenchmarkId::new(format!("closest/{name}"), t.name()), |b| {
-                b.iter(|| closest(&geo, batches))
+                b.iter(|| closest(&geo, t, batches))
             });
         }
         for (name, batches) in [("shadow", &shadow), ("incoherent", &incoherent)] {
             g.throughput(Throughput::Elements(count(batches)));
             g.bench_function(
                 BenchmarkId::new(format!("occluded/{name}"), t.name()),
-                |b| b.iter(|| occluded(&geo, batches)),
+                |b| b.iter(|| occluded(&geo, t, batches)),
             );
         }
     }

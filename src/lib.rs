@@ -46,10 +46,10 @@
 //!   camera rays, analytic shapes, surface records and lighting are f64.
 //! - Angles are degrees in scene files (`fov_y_deg`, `cutoff_deg`) and radians inside.
 
-pub mod base;
 pub mod accel;
-pub mod scene;
-pub mod sample;
-pub mod shade;
+pub mod base;
 pub mod film;
 pub mod render;
+pub mod sample;
+pub mod scene;
+pub mod shade;

@@ -4,10 +4,11 @@ mod cli;
 
 use clap::{Parser, Subcommand};
 use refshade::accel::bvh::BuildQuality;
-use refshade::scene::camera::MAX_IMAGE_SIDE;
 use refshade::base::error::{Error, Result};
 use refshade::film::output::{self, Encoding8};
+use refshade::render::integrator::Kernels;
 use refshade::render::tiles::{RenderOptions, render};
+use refshade::scene::camera::MAX_IMAGE_SIDE;
 use refshade::scene::resolved::Scene;
 use refshade::shade::shade_lanes::ShadingKernel;
 use std::path::{Path, PathBuf};
@@ -188,7 +189,6 @@ fn run_render(a: RenderArgs) -> Result<()> {
     let kernel = shading_kernel(&a.shading)?;
     let mut scene = Scene::load_with(&a.scene, bvh_quality(&a.bvh)?)?;
     apply_overrides(&mut scene, &a)?;
-    scene.set_shading_kernel(kernel);
     for w in &scene.warnings {
         eprintln!("refshade: warning: {w}");
     }
@@ -201,6 +201,10 @@ fn run_render(a: RenderArgs) -> Result<()> {
         threads: a.threads,
         tile_size: a.tile_size,
         progress: !a.quiet,
+        kernels: Kernels {
+            shading: kernel,
+            ..Kernels::default()
+        },
     };
     let (image, stats) = render(&scene, &opts)?;
     let enc = if a.linear_png {
@@ -236,7 +240,10 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     if let Some(spp) = a.spp {
         s.spp = spp;
         // A larger --spp on a scene that used the default centre sampler means "supersample".
-        if spp > 1 && a.sampler.is_none() && s.sampler == refshade::scene::modes::SamplerKind::Center {
+        if spp > 1
+            && a.sampler.is_none()
+            && s.sampler == refshade::scene::modes::SamplerKind::Center
+        {
             s.sampler = refshade::scene::modes::SamplerKind::Jittered;
         }
     }
@@ -296,7 +303,7 @@ fn run_export(scene: &Path, out: &Path) -> Result<()> {
 }
 
 fn run_bench(a: BenchArgs) -> Result<()> {
-    let traversal = refshade::accel::bvh::Traversal::choose(&a.traversal)
+    let traversal = refshade::accel::traversal::Traversal::choose(&a.traversal)
         .map_err(|e| Error::usage(format!("--traversal {}: {e}", a.traversal)))?;
     let shading = shading_kernel(&a.shading)?;
     if let Some(out) = &a.output {

@@ -1,7 +1,7 @@
 //! The command line: help, version, the output formats and layers, export, --debug-pixel, and
 //! command-line values overriding the file's.
 
-use refshade::accel::bvh::Traversal;
+use refshade::accel::traversal::Traversal;
 use refshade::base::isa::CpuKernel;
 use refshade::shade::shade_lanes::ShadingKernel;
 use std::io::Write;

@@ -12,8 +12,9 @@ use refshade::accel::analytic::{AnalyticKind, AnalyticShape};
 use refshade::accel::bvh::BuildQuality;
 use refshade::accel::geometry::Geometry;
 use refshade::accel::ray::{Hit, HitKey, NO_PRIM, Ray};
-use refshade::base::transform::Transform;
+use refshade::accel::traversal::Traversal;
 use refshade::accel::triangle::{self, TriRay};
+use refshade::base::transform::Transform;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
@@ -627,8 +628,8 @@ fn empty_geometry_misses_everything() {
     let after = vec![HitKey::START; rays.len()];
     let mut hits = vec![Hit::MISS; rays.len()];
     let mut occluded = vec![true; rays.len()];
-    geometry.intersect_batch(&rays, &after, &mut hits);
-    geometry.occluded_batch(&rays, &after, &mut occluded);
+    geometry.intersect_batch(Traversal::Auto, &rays, &after, &mut hits);
+    geometry.occluded_batch(Traversal::Auto, &rays, &after, &mut occluded);
     for (i, ray) in rays.iter().enumerate() {
         assert_eq!(geometry.intersect(ray, HitKey::START), Hit::MISS);
         assert!(!geometry.occluded(ray, HitKey::START));
@@ -852,8 +853,8 @@ fn batch_results_equal_single_ray_results() {
         .collect();
     let mut hits = vec![Hit::MISS; rays.len()];
     let mut occluded = vec![false; rays.len()];
-    geometry.intersect_batch(&rays, &after, &mut hits);
-    geometry.occluded_batch(&rays, &after, &mut occluded);
+    geometry.intersect_batch(Traversal::Auto, &rays, &after, &mut hits);
+    geometry.occluded_batch(Traversal::Auto, &rays, &after, &mut occluded);
     let mut analytic_hits = 0;
     for i in 0..rays.len() {
         let single = geometry.intersect(&rays[i], after[i]);

@@ -63,12 +63,12 @@
 mod sha256;
 
 use refshade::film::film::Image;
-use refshade::scene::light::Light;
 use refshade::film::output::{Encoding8, to_u8};
 use refshade::render::tiles::{RenderOptions, render};
+use refshade::scene::light::Light;
 use refshade::scene::modes::SamplerKind;
-use refshade::scene::resolved::Scene;
 use refshade::scene::modes::ShadingMode;
+use refshade::scene::resolved::Scene;
 use serde_json::Value;
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -141,6 +141,7 @@ fn opts() -> RenderOptions {
         threads: Some(2),
         tile_size: 16,
         progress: false,
+        ..RenderOptions::default()
     }
 }
 

@@ -286,6 +286,7 @@ fn refshade_frame(e: &Entry) -> RsFrame {
             threads: None,
             tile_size: 16,
             progress: false,
+            ..RenderOptions::default()
         },
     )
     .expect("render");

@@ -4,12 +4,12 @@
 //! non-square images and any seed.
 
 use glam::DVec3;
-use refshade::scene::camera::{Camera, Projection};
 use refshade::accel::camera_rays::CameraRays;
-use refshade::base::isa::CpuKernel;
 use refshade::accel::ray::Ray;
+use refshade::base::isa::CpuKernel;
 use refshade::sample::raygen::{Kernel, MAX_GROUP, RayGen};
 use refshade::sample::sampler::uniform_stream;
+use refshade::scene::camera::{Camera, Projection};
 use refshade::scene::modes::SamplerKind;
 
 /// Samples per pixel tried: squares for the grid samplers, and 5 and 20 (a last group of 4

@@ -4,9 +4,11 @@
 
 mod common;
 
+use refshade::accel::batch::Rays;
 use refshade::accel::camera_rays::CameraRays;
 use refshade::film::film::Image;
-use refshade::accel::ray::Rays;
+use refshade::render::integrator::Kernels;
+use refshade::render::tiles::RenderOptions;
 use refshade::scene::modes::SamplerKind;
 use refshade::scene::resolved::Scene;
 use refshade::shade::shade_lanes::{self, ShadingKernel};
@@ -23,13 +25,24 @@ fn bits(img: &Image) -> Vec<u32> {
 }
 
 /// Pixels of `scene` rendered with `kernel`.
-fn render(scene: &mut Scene, kernel: ShadingKernel) -> Vec<u32> {
-    scene.set_shading_kernel(kernel);
-    bits(&common::render_scene(scene))
+fn render(scene: &Scene, kernel: ShadingKernel) -> Vec<u32> {
+    let opts = RenderOptions {
+        threads: Some(2),
+        kernels: Kernels {
+            shading: kernel,
+            ..Kernels::default()
+        },
+        ..RenderOptions::default()
+    };
+    bits(
+        &refshade::render::tiles::render(scene, &opts)
+            .expect("render")
+            .0,
+    )
 }
 
 /// Every lane kernel this CPU runs gives the scalar path's bits; returns how many kernels ran.
-fn check(scene: &mut Scene, what: &str) -> usize {
+fn check(scene: &Scene, what: &str) -> usize {
     let oracle = render(scene, ShadingKernel::Scalar);
     let mut ran = 0;
     for k in refshade::base::isa::exercised("shade_lanes images", &ShadingKernel::ALL[1..]) {
@@ -75,11 +88,11 @@ fn every_repository_scene_is_bit_identical() {
             .collect();
         paths.sort();
         for p in paths {
-            let mut scene = small(&p);
+            let scene = small(&p);
             eligible += (0..scene.objects.len() as u32)
                 .filter(|&o| shade_lanes::eligible(&scene, o))
                 .count();
-            assert!(check(&mut scene, &p.display().to_string()) >= 1);
+            assert!(check(&scene, &p.display().to_string()) >= 1);
             scenes += 1;
         }
     }
@@ -178,8 +191,8 @@ fn stress_scene_is_bit_identical_in_every_mode() {
                     .replace("BACK", back)
                     .replace("SPEC", spec)
                     .replace("CLAMP", clamp);
-                let mut scene = common::scene(&text);
-                check(&mut scene, &format!("stress {back} {spec} {clamp}"));
+                let scene = common::scene(&text);
+                check(&scene, &format!("stress {back} {spec} {clamp}"));
             }
         }
     }
@@ -202,9 +215,9 @@ fn first_layer_resolved_in_the_lanes_is_bit_identical() {
                         .replace("BACK", "two_sided")
                         .replace("SPEC", "blinn")
                         .replace("CLAMP", clamp);
-                    let mut scene = common::scene(&text);
+                    let scene = common::scene(&text);
                     let what = format!("depth {depth}, background {background}, {clamp}");
-                    check(&mut scene, &what);
+                    check(&scene, &what);
                 }
             }
         }
@@ -213,15 +226,17 @@ fn first_layer_resolved_in_the_lanes_is_bit_identical() {
 
 #[test]
 fn unavailable_kernel_falls_back_to_the_portable_lanes() {
-    let mut scene = small(Path::new("scenes/default.toml"));
     for k in ShadingKernel::ALL {
-        scene.set_shading_kernel(k);
+        let chosen = Kernels {
+            shading: k,
+            ..Kernels::default()
+        };
         let expect = if k.available() {
             k
         } else {
             ShadingKernel::Portable
         };
-        assert_eq!(scene.shading_kernel, expect);
+        assert_eq!(chosen.runnable().shading, expect);
     }
     assert_eq!(
         ShadingKernel::from_name("auto"),
@@ -234,9 +249,9 @@ fn unavailable_kernel_falls_back_to_the_portable_lanes() {
 /// hides a 1-ulp change in many pixels): every hit of a grid of rays through each scene of
 /// `dirs`, in chunks as the integrator sends them, with shadow factors that differ per light.
 fn check_hits(scene: &mut Scene, what: &str, shadow_rays: &mut usize) -> usize {
-    use refshade::render::integrator::shadow_ray;
     use refshade::accel::ray::{HitKey, Ray};
     use refshade::shade::shading;
+    use refshade::shade::shadow::shadow_ray;
     use refshade::shade::shadow_lanes;
     use refshade::shade::surface::surface;
     let cam = scene.camera.clone();

@@ -2,8 +2,8 @@
 #![allow(dead_code)]
 
 use glam::{DVec3, Vec3};
-use refshade::scene::camera::{Camera, Projection};
 use refshade::accel::ray::Ray;
+use refshade::scene::camera::{Camera, Projection};
 
 /// `tess_sphere(n)` has 4 n (n - 1) triangles: n = 158 gives 99,224 (the headline ~100k).
 pub const HEADLINE_N: u32 = 158;

@@ -27,8 +27,7 @@ use obvhs::bvh2::builder::build_bvh2;
 use obvhs::bvh2::node::Bvh2Node;
 use obvhs::{Boundable, BvhBuildParams};
 
-use crate::accel::packet::{self, Kernel};
-use crate::accel::ray::{Hit, HitKey, NO_PRIM, Ray, Rays};
+use crate::accel::ray::{Hit, HitKey, NO_PRIM, Ray};
 use crate::accel::triangle::{self, TriRay};
 
 /// Most triangles in one leaf (obvhs' presets use 8; notes/coherent-traversal.md found 2-8
@@ -129,79 +128,6 @@ impl Boundable for PaddedTri {
     }
 }
 
-/// Which traversal answers the batch queries ([`Bvh::intersect_batch`],
-/// [`Bvh::occluded_batch`]). Every choice returns the same hits bit for bit; only the speed
-/// differs. Single queries always use the scalar traversal.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Traversal {
-    /// The widest packet kernel this CPU runs ([`Kernel::best`]), chosen at run time.
-    #[default]
-    Auto,
-    /// One ray at a time: the oracle the packet kernels are tested against.
-    Scalar,
-    /// Packets with the given kernel; falls back to [`Traversal::Scalar`] when the CPU lacks
-    /// its instructions (the command line refuses such a choice: [`Traversal::choose`]).
-    Packet(Kernel),
-}
-
-impl Traversal {
-    /// Every choice, in the order the tests compare them.
-    pub const ALL: [Traversal; 5] = [
-        Traversal::Auto,
-        Traversal::Scalar,
-        Traversal::Packet(Kernel::Portable8),
-        Traversal::Packet(Kernel::Avx2x8),
-        Traversal::Packet(Kernel::Avx512x16),
-    ];
-
-    /// What actually runs on this CPU: `Auto` and unavailable kernels resolved.
-    pub fn resolve(self) -> Traversal {
-        match self {
-            Traversal::Auto => Traversal::Packet(Kernel::best()),
-            Traversal::Packet(k) if !k.available() => Traversal::Scalar,
-            t => t,
-        }
-    }
-
-    /// The name used on the command line and in statistics.
-    pub fn name(self) -> &'static str {
-        match self {
-            Traversal::Auto => "auto",
-            Traversal::Scalar => "scalar",
-            Traversal::Packet(Kernel::Portable8) => "packet8",
-            Traversal::Packet(Kernel::Avx2x8) => "avx2x8",
-            Traversal::Packet(Kernel::Avx512x16) => "avx512x16",
-        }
-    }
-
-    /// The choice named `name` (see [`Traversal::name`]).
-    pub fn from_name(name: &str) -> Option<Traversal> {
-        Traversal::ALL.into_iter().find(|t| t.name() == name)
-    }
-
-    /// The traversal named on the command line; the message says which names exist, or what
-    /// this CPU lacks for the one named.
-    pub fn choose(name: &str) -> Result<Traversal, String> {
-        let t = Traversal::from_name(name)
-            .ok_or("not one of auto, scalar, packet8, avx2x8, avx512x16".to_string())?;
-        // The list of what runs leaves out "auto", which always does.
-        crate::base::isa::require(t, &Traversal::ALL[1..])
-    }
-}
-
-impl crate::base::isa::CpuKernel for Traversal {
-    fn name(self) -> &'static str {
-        Traversal::name(self)
-    }
-
-    fn lacking(self) -> Option<&'static str> {
-        match self {
-            Traversal::Packet(k) if !k.available() => Some(k.features()),
-            _ => None,
-        }
-    }
-}
-
 /// Facts about one build, for render statistics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BvhStats {
@@ -234,8 +160,6 @@ pub struct Bvh {
     /// `ids[slot]` is the original index of `tris[slot]`.
     ids: Vec<u32>,
     stats: BvhStats,
-    /// The batch traversal, resolved for this CPU.
-    traversal: Traversal,
 }
 
 /// The f32 form of a query ray, computed once per query.
@@ -334,10 +258,7 @@ impl Bvh {
             .map(|&i| PaddedTri(triangles[i as usize]))
             .collect();
 
-        let mut bvh = Bvh {
-            traversal: Traversal::Auto.resolve(),
-            ..Bvh::default()
-        };
+        let mut bvh = Bvh { ..Bvh::default() };
         if !prims.is_empty() {
             let mut core_time = Duration::ZERO;
             let bvh2 = build_bvh2(&prims, quality.params(), &mut core_time);
@@ -475,38 +396,6 @@ impl Bvh {
         })
     }
 
-    /// Chooses the batch traversal (the default is [`Traversal::Auto`]). The hits do not
-    /// depend on it.
-    pub fn set_traversal(&mut self, traversal: Traversal) {
-        self.traversal = traversal.resolve();
-    }
-
-    /// The batch traversal that runs (resolved for this CPU).
-    pub fn traversal(&self) -> Traversal {
-        self.traversal
-    }
-
-    /// [`Bvh::intersect`] for each ray, in packets of consecutive rays unless the traversal
-    /// is [`Traversal::Scalar`]: the hits are the same bit for bit. Every element of `hits`
-    /// is written (a miss as [`Hit::MISS`]), whatever it held.
-    pub fn intersect_batch(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
-        self.intersect_rays(Rays::Structs(rays), after, hits);
-    }
-
-    /// [`Bvh::intersect_batch`] of rays in either form; camera rays ([`Rays::Camera`]) are
-    /// camera queries, `after` must be [`HitKey::START`] throughout. The same hits.
-    pub fn intersect_rays(&self, rays: Rays, after: &[HitKey], hits: &mut [Hit]) {
-        assert_eq!(rays.len(), after.len());
-        assert_eq!(rays.len(), hits.len());
-        if let Traversal::Packet(k) = self.traversal {
-            return packet::intersect(k, self, rays, after, hits);
-        }
-        rays.with_structs(0..rays.len(), |start, rs| {
-            let r = start..start + rs.len();
-            self.intersect_scalar(rs, &after[r.clone()], &mut hits[r]);
-        });
-    }
-
     /// The single-ray loop of [`Bvh::intersect_batch`] (also the packets' fallback).
     pub(crate) fn intersect_scalar(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
         let mut stack = Vec::with_capacity(self.stats.depth + 1);
@@ -521,16 +410,6 @@ impl Bvh {
         for ((ray, &a), o) in rays.iter().zip(after).zip(out) {
             *o = self.traverse::<true>(ray, a, &mut stack).is_hit();
         }
-    }
-
-    /// [`Bvh::occluded`] for each ray (packets as in [`Bvh::intersect_batch`]).
-    pub fn occluded_batch(&self, rays: &[Ray], after: &[HitKey], out: &mut [bool]) {
-        assert_eq!(rays.len(), after.len());
-        assert_eq!(rays.len(), out.len());
-        if let Traversal::Packet(k) = self.traversal {
-            return packet::occluded(k, self, rays, after, out);
-        }
-        self.occluded_scalar(rays, after, out);
     }
 
     /// Stack traversal, nearer child first. With `ANY_HIT` it returns the first accepted hit

@@ -12,8 +12,10 @@
 use glam::Vec3;
 
 use crate::accel::analytic::AnalyticShape;
-use crate::accel::bvh::{BuildQuality, Bvh, Traversal};
-use crate::accel::ray::{Hit, HitKey, NO_PRIM, Ray, Rays};
+use crate::accel::batch::Rays;
+use crate::accel::bvh::{BuildQuality, Bvh};
+use crate::accel::ray::{Hit, HitKey, NO_PRIM, Ray};
+use crate::accel::traversal::Traversal;
 
 /// Everything a ray can hit, with one primitive id space.
 #[derive(Clone, Debug, Default)]
@@ -48,12 +50,6 @@ impl Geometry {
     /// The triangle accelerator (statistics, node arrays for other traversals).
     pub fn bvh(&self) -> &Bvh {
         &self.bvh
-    }
-
-    /// Chooses the triangle traversal of the batch queries; results do not depend on it
-    /// ([`Bvh::set_traversal`]).
-    pub fn set_traversal(&mut self, traversal: Traversal) {
-        self.bvh.set_traversal(traversal);
     }
 
     /// Triangles given to [`Geometry::new`]; also the id of the first analytic shape.
@@ -121,14 +117,26 @@ impl Geometry {
     }
 
     /// [`Geometry::intersect`] for each ray (same results).
-    pub fn intersect_batch(&self, rays: &[Ray], after: &[HitKey], hits: &mut [Hit]) {
-        self.intersect_rays(Rays::Structs(rays), after, hits);
+    pub fn intersect_batch(
+        &self,
+        traversal: Traversal,
+        rays: &[Ray],
+        after: &[HitKey],
+        hits: &mut [Hit],
+    ) {
+        self.intersect_rays(traversal, Rays::Structs(rays), after, hits);
     }
 
     /// [`Geometry::intersect_batch`] of rays in either form (camera rays are camera queries:
     /// `after` must be [`HitKey::START`] throughout); the same hits.
-    pub fn intersect_rays(&self, rays: Rays, after: &[HitKey], hits: &mut [Hit]) {
-        self.bvh.intersect_rays(rays, after, hits);
+    pub fn intersect_rays(
+        &self,
+        traversal: Traversal,
+        rays: Rays,
+        after: &[HitKey],
+        hits: &mut [Hit],
+    ) {
+        self.bvh.intersect_rays(traversal, rays, after, hits);
         if self.analytic.is_empty() {
             return;
         }
@@ -160,8 +168,14 @@ impl Geometry {
     }
 
     /// [`Geometry::occluded`] for each ray (same results).
-    pub fn occluded_batch(&self, rays: &[Ray], after: &[HitKey], out: &mut [bool]) {
-        self.bvh.occluded_batch(rays, after, out);
+    pub fn occluded_batch(
+        &self,
+        traversal: Traversal,
+        rays: &[Ray],
+        after: &[HitKey],
+        out: &mut [bool],
+    ) {
+        self.bvh.occluded_batch(traversal, rays, after, out);
         if self.analytic.is_empty() {
             return;
         }

@@ -48,11 +48,12 @@ use smallvec::SmallVec;
 use lanes::{Avx2x8, Avx512x16};
 use lanes::{Lanes, MAX_LANES, Mask, Portable8};
 
+use crate::accel::batch::Rays;
 use crate::accel::bvh::{Bvh, FAR_SCALE, UPPER_SCALE, lower_bound, upper_bound};
 use crate::accel::camera_rays::{CameraRays, PacketLanes, varying_field};
-use crate::base::isa::Isa;
-use crate::accel::ray::{Hit, HitKey, NO_PRIM, Ray, Rays};
+use crate::accel::ray::{Hit, HitKey, NO_PRIM, Ray};
 use crate::accel::triangle::{self, TriRay};
+use crate::base::isa::Isa;
 
 /// Which compiled packet kernel runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -120,7 +121,7 @@ pub(crate) fn intersect(kernel: Kernel, bvh: &Bvh, rays: Rays, after: &[HitKey],
 /// the `#[target_feature]` kernel, as the same code as [`Traversal::Scalar`] (called from
 /// inside the AVX-512 kernel it ran about twice as slow).
 ///
-/// [`Traversal::Scalar`]: crate::accel::bvh::Traversal::Scalar
+/// [`Traversal::Scalar`]: crate::accel::traversal::Traversal::Scalar
 fn dispatch<const ANY_HIT: bool>(
     kernel: Kernel,
     bvh: &Bvh,
@@ -1177,7 +1178,8 @@ fn traverse<V: Lanes, const ANY_HIT: bool, const OCTANT: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::accel::bvh::{BuildQuality, QueryRay, Traversal};
+    use crate::accel::bvh::{BuildQuality, QueryRay};
+    use crate::accel::traversal::Traversal;
     use crate::scene::resolved::Scene;
     use glam::DVec3;
 
@@ -1283,35 +1285,33 @@ mod tests {
     /// Steps every ray through all its hits with the scalar traversal and checks that each
     /// other traversal gives the same hit bits for the same keys, and the same occlusion.
     fn check_paths(tris: &[[Vec3; 3]], rays: &[Ray]) -> usize {
-        let mut bvh = Bvh::build(tris, BuildQuality::Medium).unwrap();
+        let bvh = Bvh::build(tris, BuildQuality::Medium).unwrap();
         let mut keys = vec![HitKey::START; rays.len()];
         let mut compared = 0;
         for _layer in 0..4 {
             let mut reference = vec![Hit::MISS; rays.len()];
             let mut blocked_ref = vec![false; rays.len()];
-            bvh.set_traversal(Traversal::Scalar);
-            bvh.intersect_batch(rays, &keys, &mut reference);
-            bvh.occluded_batch(rays, &keys, &mut blocked_ref);
+            bvh.intersect_batch(Traversal::Scalar, rays, &keys, &mut reference);
+            bvh.occluded_batch(Traversal::Scalar, rays, &keys, &mut blocked_ref);
             // The first layer of rays from one origin, all unbounded, is a camera query: the
             // kernels also take it from the rays' f32 lanes.
             let lanes = (_layer == 0).then(|| CameraRays::from_rays(rays)).flatten();
             for t in traversals().into_iter().skip(1) {
-                bvh.set_traversal(t);
                 let mut hits = vec![Hit::MISS; rays.len()];
-                bvh.intersect_batch(rays, &keys, &mut hits);
+                bvh.intersect_batch(t, rays, &keys, &mut hits);
                 for (i, (a, b)) in hits.iter().zip(&reference).enumerate() {
                     assert_eq!(bits_of(a), bits_of(b), "{t:?} ray {i} {:?}", rays[i]);
                 }
                 if let Some(lanes) = &lanes {
                     hits.fill(Hit::MISS);
-                    bvh.intersect_rays(Rays::Camera(lanes), &keys, &mut hits);
+                    bvh.intersect_rays(t, Rays::Camera(lanes), &keys, &mut hits);
                     for (i, (a, b)) in hits.iter().zip(&reference).enumerate() {
                         assert_eq!(bits_of(a), bits_of(b), "{t:?} lanes, ray {i} {:?}", rays[i]);
                     }
                     LANE_BATCHES.with(|c| c.set(c.get() + 1));
                 }
                 let mut blocked = vec![false; rays.len()];
-                bvh.occluded_batch(rays, &keys, &mut blocked);
+                bvh.occluded_batch(t, rays, &keys, &mut blocked);
                 assert_eq!(blocked, blocked_ref, "{t:?} occlusion");
                 compared += hits.iter().filter(|h| h.is_hit()).count();
             }
@@ -1630,12 +1630,15 @@ mod tests {
             .to_string(),
         ];
         for text in scenes {
-            let mut scene = Scene::from_str(&text, std::path::Path::new("inline.toml")).unwrap();
+            let scene = Scene::from_str(&text, std::path::Path::new("inline.toml")).unwrap();
             let mut reference = None;
             for t in traversals() {
-                scene.geometry.set_traversal(t);
                 let opts = crate::render::tiles::RenderOptions {
                     threads: Some(2),
+                    kernels: crate::render::integrator::Kernels {
+                        traversal: t,
+                        ..Default::default()
+                    },
                     ..Default::default()
                 };
                 let (img, _) = crate::render::tiles::render(&scene, &opts).unwrap();

@@ -2,7 +2,7 @@
 
 pub mod error;
 pub mod isa;
-pub mod wide;
+pub mod memory;
 pub mod power;
 pub mod transform;
-pub mod memory;
+pub mod wide;

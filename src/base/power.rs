@@ -21,12 +21,12 @@
 //! an absolute error of at most half the smallest subnormal, 2^-1075. The bases here are cosines
 //! in [0, 1] (clamped at 0, at most a few ulps above 1), so earlier absolute errors do not grow.
 
-use crate::scene::material::MAX_SHININESS;
 use std::ops::Mul;
 
-/// Largest exponent taken by repeated squaring: the largest shininess and spot exponent the
-/// scene accepts (both 1e4, material.rs and scene.rs); larger or non-integer ones use `powf`.
-pub const MAX_SQUARING_EXPONENT: f64 = MAX_SHININESS;
+/// Largest exponent taken by repeated squaring; larger or non-integer ones use `powf`. The scene
+/// accepts no larger shininess or spot exponent (scene/material.rs and scene/resolved.rs assert
+/// it), so every exponent of a valid scene is squared.
+pub const MAX_SQUARING_EXPONENT: f64 = 1e4;
 
 /// gamma_(s-1) = (s-1) u / (1 - (s-1) u): the bound on the relative error of [`pow`] against
 /// the exact x^s for an integer s in [1, MAX_SQUARING_EXPONENT] and a normal result (module

@@ -25,9 +25,11 @@
 
 mod mitsuba;
 
-use refshade::accel::bvh::{BuildQuality, Traversal};
+use refshade::accel::bvh::BuildQuality;
+use refshade::accel::traversal::Traversal;
 use refshade::base::error::{Error, Result};
 use refshade::film::film::Image;
+use refshade::render::integrator::Kernels;
 use refshade::render::tiles::{RenderOptions, render};
 use refshade::scene::modes::SamplerKind;
 use refshade::scene::resolved::Scene;
@@ -289,13 +291,11 @@ pub fn own_peak_bytes() -> u64 {
 }
 
 /// Loads `path` with `spp` samples (a centre-sampled scene becomes jittered, as `--spp` does on
-/// the command line), the size given and the traversal and shading kernel chosen.
+/// the command line) and the size given.
 pub fn load(
     path: &Path,
     spp: u32,
     size: (Option<u32>, Option<u32>),
-    traversal: Traversal,
-    shading: ShadingKernel,
     bvh: BuildQuality,
 ) -> Result<Scene> {
     let mut scene = Scene::load_with(path, bvh)?;
@@ -313,13 +313,11 @@ pub fn load(
     s.sampler
         .check_spp(spp)
         .map_err(|e| Error::usage(format!("{}: {e}", path.display())))?;
-    scene.geometry.set_traversal(traversal);
-    scene.set_shading_kernel(shading);
     Ok(scene)
 }
 
-/// The kernel a scene given `kernel` shades with: `Scene::set_shading_kernel` runs one the CPU
-/// lacks as [`ShadingKernel::Portable`], and the report and the child processes name that one.
+/// The kernel a render given `kernel` shades with ([`Kernels::runnable`]: one the CPU lacks runs
+/// as [`ShadingKernel::Portable`]); the report and the child processes name that one.
 pub fn resolved_shading(kernel: ShadingKernel) -> ShadingKernel {
     if kernel.available() {
         kernel
@@ -407,6 +405,10 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     let shading = resolved_shading(opts.shading);
     let ropts = RenderOptions {
         threads: opts.threads,
+        kernels: Kernels {
+            traversal: opts.traversal,
+            shading,
+        },
         ..RenderOptions::default()
     };
     let mut report = String::new();
@@ -583,14 +585,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         cases.iter().zip(children)
     {
         let start = Instant::now();
-        let scene = load(
-            path,
-            spp,
-            (*width, *height),
-            opts.traversal,
-            shading,
-            opts.bvh,
-        )?;
+        let scene = load(path, spp, (*width, *height), opts.bvh)?;
         let load_s = start.elapsed().as_secs_f64();
         let cam = &scene.camera;
         let samples = cam.width as f64 * cam.height as f64 * spp as f64;

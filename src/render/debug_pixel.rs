@@ -2,13 +2,13 @@
 //! triangle, barycentrics, t), both normals, uv, and each light's ambient, diffuse and specular
 //! contribution at that point.
 
-use crate::render::integrator;
-use crate::shade::lighting;
 use crate::accel::ray::HitKey;
+use crate::render::integrator;
 use crate::render::tiles::first_surface;
-use crate::scene::resolved::Scene;
-use crate::shade::shading;
 use crate::scene::modes::{BackFaces, ShadingMode};
+use crate::scene::resolved::Scene;
+use crate::shade::lighting;
+use crate::shade::shading;
 use crate::shade::surface::surface;
 use std::fmt::Write;
 

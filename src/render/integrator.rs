@@ -15,12 +15,14 @@
 //! Shadows (off by default: OpenGL has none) scale a light's diffuse and specular terms by the
 //! transmittance toward it: opaque occluders block, translucent ones let 1 - alpha through.
 
-use crate::shade::lighting;
-use crate::accel::ray::{Hit, HitKey, Ray, Rays};
+use crate::accel::batch::Rays;
+use crate::accel::ray::{Hit, HitKey, Ray};
+use crate::accel::traversal::Traversal;
+use crate::scene::modes::{BackFaces, ClampMode};
 use crate::scene::resolved::{Scene, Settings};
 use crate::shade::shade_lanes::{self, LANES, ShadingKernel, SurfaceLanes};
 use crate::shade::shading;
-use crate::scene::modes::{BackFaces, ClampMode};
+use crate::shade::shadow::shadow_ray;
 use crate::shade::shadow_lanes;
 use crate::shade::surface::{Surface, surface};
 use glam::{DVec3, DVec4};
@@ -45,11 +47,6 @@ impl Counters {
         self.camera_rays + self.continuation_rays + self.shadow_rays
     }
 }
-
-/// Shadow-ray origins move off the surface by this fraction of (1 + max |p|): 64 ulps of f32
-/// (2^-18 vs 2^-24), so the f32 traversal of the ray cannot find the surface it leaves
-/// (hard-cases A5; Mitsuba scales its offset the same way, with a larger 1500 ulps).
-pub(crate) const SHADOW_OFFSET: f64 = 1.0 / (1u64 << 18) as f64;
 
 #[cfg(test)]
 thread_local! {
@@ -93,8 +90,43 @@ impl Path {
 
 /// The buffers of [`Tracer::trace_batch`], kept from batch to batch (one tile traces one batch
 /// per sample index): tracing a batch allocates nothing once they have grown to its size.
+/// How the integrator runs, never what it computes: the accelerator's batch traversal and the
+/// kernel that shades the hits the lanes can take. Render options, not scene data: every
+/// choice gives the same bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Kernels {
+    pub traversal: Traversal,
+    pub shading: ShadingKernel,
+}
+
+impl Default for Kernels {
+    /// The fastest this CPU runs.
+    fn default() -> Kernels {
+        Kernels {
+            traversal: Traversal::Auto,
+            shading: ShadingKernel::best(),
+        }
+    }
+}
+
+impl Kernels {
+    /// These kernels with any this CPU lacks replaced by one it runs (the command line refuses
+    /// such a choice before; a library caller gets the portable lanes or the scalar traversal).
+    pub fn runnable(self) -> Kernels {
+        Kernels {
+            traversal: self.traversal.resolve(),
+            shading: if self.shading.available() {
+                self.shading
+            } else {
+                ShadingKernel::Portable
+            },
+        }
+    }
+}
+
 #[derive(Default)]
 pub struct Tracer {
+    kernels: Kernels,
     /// Per ray of the batch, but written (and read) only for the rays that go on after the
     /// first layer; the other entries are stale.
     paths: Vec<Path>,
@@ -125,11 +157,25 @@ pub struct Tracer {
 }
 
 /// Traces `rays` and writes each one's premultiplied RGBA to `out` (a one-off [`Tracer`]).
-pub fn trace_batch(scene: &Scene, rays: &[Ray], out: &mut [DVec4], counters: &mut Counters) {
-    Tracer::default().trace_batch(scene, Rays::Structs(rays), out, counters);
+pub fn trace_batch(
+    scene: &Scene,
+    kernels: Kernels,
+    rays: &[Ray],
+    out: &mut [DVec4],
+    counters: &mut Counters,
+) {
+    Tracer::new(kernels).trace_batch(scene, Rays::Structs(rays), out, counters);
 }
 
 impl Tracer {
+    /// A tracer that runs `kernels` ([`Kernels::runnable`]).
+    pub fn new(kernels: Kernels) -> Tracer {
+        Tracer {
+            kernels: kernels.runnable(),
+            ..Tracer::default()
+        }
+    }
+
     /// Traces `rays` and writes each one's premultiplied RGBA to `out`.
     pub fn trace_batch(
         &mut self,
@@ -151,10 +197,11 @@ impl Tracer {
         }
         // Tests trace every ray through its path instead, the oracle of the above.
         let layered = forced_layers();
-        let lanes = scene.shading_kernel != ShadingKernel::Scalar;
+        let kernels = self.kernels;
+        let lanes = kernels.shading != ShadingKernel::Scalar;
         // A scene whose every object the lanes shade: the first layer's hits go to them as
         // they are (the general loop below would look up each hit's object to find that).
-        let all_lanes = lanes && !scene.features.scalar_shading;
+        let all_lanes = lanes && scene.objects.iter().all(shade_lanes::object_eligible);
         // Then that loop also writes the misses' results, and nothing else needs a first value:
         // a hit's result is written by its lanes or, if it goes on, from its path. Filling all
         // of `out` first stored 32 bytes per ray into a batch too large for L1 (2.3 % of the
@@ -217,7 +264,9 @@ impl Tracer {
                 self.hits.resize(m, Hit::MISS);
             }
             let hits = &mut self.hits[..m];
-            scene.geometry.intersect_rays(layer_rays, layer_keys, hits);
+            scene
+                .geometry
+                .intersect_rays(kernels.traversal, layer_rays, layer_keys, hits);
             if first {
                 counters.camera_rays += m as u64;
             } else {
@@ -273,13 +322,13 @@ impl Tracer {
                     }
                 }
             }
-            let kernel = scene.shading_kernel;
+            let kernel = kernels.shading;
             for chunk in self.lane_hits.chunks(LANES) {
                 let sl = shade_lanes::refine(kernel, scene, rays, &self.hits, chunk);
                 if scene.features.shadows {
                     self.pending_lanes.push(sl);
                 } else {
-                    sink!().shade_lanes(scene, &sl, None);
+                    sink!().shade_lanes(kernel, scene, &sl, None);
                 }
             }
             if scene.features.shadows {
@@ -295,7 +344,7 @@ impl Tracer {
                 for (c, sl) in self.pending_lanes.iter().enumerate() {
                     let start = base + c * LANES * n_lights;
                     let vis = &self.visibility[start..start + LANES * n_lights];
-                    to.shade_lanes(scene, sl, Some(vis));
+                    to.shade_lanes(kernel, scene, sl, Some(vis));
                 }
             }
             self.next.sort_unstable();
@@ -338,7 +387,7 @@ impl Tracer {
             }
             for (c, sl) in self.pending_lanes.iter().enumerate() {
                 // A culled lane is passed through, never shaded: it casts no ray.
-                let rays = shadow_lanes::shadow_rays(scene.shading_kernel, scene, sl, light, cull);
+                let rays = shadow_lanes::shadow_rays(self.kernels.shading, scene, sl, light, cull);
                 let mut todo = rays.cast;
                 while todo != 0 {
                     let k = todo.trailing_zeros() as usize;
@@ -352,7 +401,7 @@ impl Tracer {
         let m = self.shadow_rays.len();
         counters.shadow_rays += m as u64;
         if scene.features.translucency {
-            for (t, &slot) in transmittances(scene, &self.shadow_rays)
+            for (t, &slot) in transmittances(scene, self.kernels.traversal, &self.shadow_rays)
                 .into_iter()
                 .zip(&self.shadow_slots)
             {
@@ -365,6 +414,7 @@ impl Tracer {
             self.blocked.clear();
             self.blocked.resize(m, false);
             scene.geometry.occluded_batch(
+                self.kernels.traversal,
                 &self.shadow_rays,
                 &self.start_keys[..m],
                 &mut self.blocked,
@@ -459,9 +509,14 @@ impl<'a> Sink<'a> {
     /// Shades the lanes of `sl` (`visibility` as [`shade_lanes::shade`]'s) and takes their
     /// colours. In the first layer, when no lane is culled, the lanes resolve the rays that end
     /// there themselves ([`shade_lanes::shade_first`]).
-    fn shade_lanes(&mut self, scene: &Scene, sl: &SurfaceLanes, visibility: Option<&[f64]>) {
+    fn shade_lanes(
+        &mut self,
+        kernel: ShadingKernel,
+        scene: &Scene,
+        sl: &SurfaceLanes,
+        visibility: Option<&[f64]>,
+    ) {
         let settings = &scene.settings;
-        let kernel = scene.shading_kernel;
         let all = sl.valid();
         let culled = settings.back_faces == BackFaces::Cull && sl.front & all != all;
         if let (Sink::First { out, .. }, false) = (&mut *self, culled) {
@@ -507,46 +562,15 @@ fn composite(settings: &Settings, path: &mut Path, object: u32, mut c: DVec4) ->
     path.transmittance > 0.0 && path.depth < settings.max_depth
 }
 
-/// The ray from the surface at `p` with geometric normal `ng` toward `light`, starting just off
-/// the surface on the light's side; t in (0, 1] reaches a point light, t > 0 unbounded a
-/// directional one. None when the light has no direction from `p`, or when the lit normal
-/// `n_lit` (`shading::lit_normal`) faces away from it: n.l <= 0 leaves only the ambient term,
-/// which shadows do not scale, so the ray's answer would never be read.
-pub fn shadow_ray(
-    p: DVec3,
-    ng: DVec3,
-    light: &crate::scene::light::Light,
-    n_lit: Option<DVec3>,
-) -> Option<Ray> {
-    let (l, dist, _) = lighting::light_geometry(light, p)?;
-    // `> 0` is false for NaN too, as the lighting model's gate.
-    let faces_light = |n: DVec3| n.dot(l) > 0.0;
-    if n_lit.is_some_and(|n| !faces_light(n)) {
-        return None;
-    }
-    let side = if ng.dot(l) < 0.0 { -1.0 } else { 1.0 };
-    let origin = p + side * SHADOW_OFFSET * (1.0 + p.abs().max_element()) * ng;
-    Some(if dist.is_finite() {
-        let target = p + l * dist;
-        Ray {
-            origin,
-            dir: target - origin,
-            t_max: 1.0,
-        }
-    } else {
-        Ray::new(origin, l)
-    })
-}
-
 /// Transmittance along one shadow ray (see [`transmittances`]).
 fn transmittance(scene: &Scene, ray: &Ray) -> f64 {
-    transmittances(scene, std::slice::from_ref(ray))[0]
+    transmittances(scene, Traversal::Scalar, std::slice::from_ref(ray))[0]
 }
 
 /// Transmittance along each shadow ray through translucent occluders: the product of
 /// (1 - alpha) of the front material of every surface crossed (a shared edge counted once).
 /// The rays step through their surfaces together, one batch query per layer.
-fn transmittances(scene: &Scene, rays: &[Ray]) -> Vec<f64> {
+fn transmittances(scene: &Scene, traversal: Traversal, rays: &[Ray]) -> Vec<f64> {
     struct State {
         t: f64,
         key: HitKey,
@@ -569,7 +593,9 @@ fn transmittances(scene: &Scene, rays: &[Ray]) -> Vec<f64> {
         keys.extend(active.iter().map(|&i| state[i].key));
         hits.clear();
         hits.resize(active.len(), Hit::MISS);
-        scene.geometry.intersect_batch(&batch, &keys, &mut hits);
+        scene
+            .geometry
+            .intersect_batch(traversal, &batch, &keys, &mut hits);
         active = active
             .iter()
             .zip(&hits)
@@ -655,7 +681,7 @@ mod tests {
                 FORCE_LAYERS.with(|f| f.set(layers));
                 let mut out = vec![DVec4::splat(f64::NAN); rays.len()];
                 let mut counters = Counters::default();
-                trace_batch(&scene, &rays, &mut out, &mut counters);
+                trace_batch(&scene, Kernels::default(), &rays, &mut out, &mut counters);
                 FORCE_LAYERS.with(|f| f.set(false));
                 (out, counters)
             };

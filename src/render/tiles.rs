@@ -6,15 +6,16 @@
 //! stateless sampler, each tile sums its pixels' samples in sample order, and counters are
 //! integers. So the image is identical bit for bit at any thread count and tile size.
 
+use crate::accel::batch::Rays;
 use crate::accel::camera_rays::CameraRays;
+use crate::accel::ray::{HitKey, Ray};
 use crate::base::error::{Error, Result};
-use crate::film::film::{Channel, Image, LayerData, PixelSum};
-use crate::render::integrator::{Counters, Tracer};
 use crate::base::memory;
-use crate::accel::ray::{HitKey, Ray, Rays};
+use crate::film::film::{Channel, Image, LayerData, PixelSum};
+use crate::render::integrator::{Counters, Kernels, Tracer};
 use crate::sample::raygen::{Group, Kernel, RayGen};
-use crate::scene::resolved::{Layer, Scene};
 use crate::scene::modes::BackFaces;
+use crate::scene::resolved::{Layer, Scene};
 use crate::shade::surface::surface;
 use glam::DVec4;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -33,6 +34,9 @@ pub struct RenderOptions {
     pub tile_size: u32,
     /// Show a progress bar on stderr (only if stderr is a terminal).
     pub progress: bool,
+    /// The traversal and shading kernels (the fastest this CPU runs unless chosen); the image
+    /// does not depend on them.
+    pub kernels: Kernels,
 }
 
 impl Default for RenderOptions {
@@ -41,6 +45,7 @@ impl Default for RenderOptions {
             threads: None,
             tile_size: 16,
             progress: false,
+            kernels: Kernels::default(),
         }
     }
 }
@@ -138,7 +143,10 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
     let next = AtomicUsize::new(0);
     let slots: Vec<OnceLock<TileResult>> = tiles.iter().map(|_| OnceLock::new()).collect();
     pool.broadcast(|_| {
-        let mut buffers = TileBuffers::default();
+        let mut buffers = TileBuffers {
+            tracer: Tracer::new(opts.kernels),
+            ..TileBuffers::default()
+        };
         loop {
             let i = next.fetch_add(1, Ordering::Relaxed);
             let Some(t) = tiles.get(i) else {

@@ -27,9 +27,9 @@
 //! vary in f64 and rounded to f32. (Until session 10 they were copied into 56-byte `Ray`
 //! structs by an AVX-512 transpose, which the packet kernels transposed back.)
 
-use crate::scene::camera::{Camera, Projection};
 use crate::accel::camera_rays::CameraRays;
 use crate::sample::sampler::uniform2;
+use crate::scene::camera::{Camera, Projection};
 use crate::scene::modes::{SamplerKind, grid_side};
 use std::mem::MaybeUninit;
 

@@ -9,9 +9,9 @@
 //! Ray directions are not normalised: their -w component is 1, so the ray parameter t of a hit
 //! is its eye-space depth (the depth layer) for both projections.
 
+use crate::accel::ray::Ray;
 use crate::base::error::Result;
 use crate::scene::object::MAX_COORD;
-use crate::accel::ray::Ray;
 use crate::scene::scene_file::CameraFile;
 use crate::scene::validate::Ctx;
 use glam::{DMat4, DVec3, DVec4};

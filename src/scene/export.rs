@@ -4,8 +4,8 @@
 use crate::scene::camera::Projection;
 use crate::scene::light::Light;
 use crate::scene::material::Material;
-use crate::scene::resolved::{Body, Scene};
 use crate::scene::modes::{BackFaces, ClampMode, ShadingMode};
+use crate::scene::resolved::{Body, Scene};
 use glam::{DMat4, DVec4};
 use serde_json::{Value, json};
 

@@ -25,6 +25,7 @@ pub struct Material {
 /// is asked for more (the lighting tests go to 1000), and beyond 1e4 a highlight is narrower
 /// than f64 can resolve usefully at unit scale.
 pub const MAX_SHININESS: f64 = 1e4;
+const _: () = assert!(MAX_SHININESS <= crate::base::power::MAX_SQUARING_EXPONENT);
 
 impl Default for Material {
     fn default() -> Self {

@@ -8,13 +8,13 @@
 
 use crate::accel::analytic::AnalyticKind;
 use crate::base::error::{Error, Result};
+use crate::base::memory;
+use crate::base::transform::Transform;
 use crate::scene::mesh::Mesh;
+use crate::scene::modes::ShadingMode;
 use crate::scene::normals::{NormalWeighting, compute_vertex_normals};
 use crate::scene::scene_file::ObjectFile;
-use crate::scene::modes::ShadingMode;
-use crate::base::transform::Transform;
 use crate::scene::validate::Ctx;
-use crate::base::memory;
 use crate::scene::{obj, shapes, teapot};
 use glam::{DVec3, Vec3};
 use std::path::Path;

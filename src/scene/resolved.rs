@@ -7,24 +7,28 @@
 
 use crate::accel::analytic::AnalyticShape;
 use crate::accel::bvh::BuildQuality;
-use crate::scene::camera::Camera;
-use crate::base::error::{Error, Result};
 use crate::accel::geometry::Geometry;
+use crate::base::error::{Error, Result};
+use crate::base::transform::Transform;
+use crate::scene::camera::Camera;
 use crate::scene::light::{Attenuation, Light, LightColors, SpotCone};
-use crate::scene::modes::SpecularModel;
 use crate::scene::material::Material;
 use crate::scene::mesh::Mesh;
+use crate::scene::modes::SamplerKind;
+use crate::scene::modes::SpecularModel;
+use crate::scene::modes::{BackFaces, ClampMode, ShadingMode};
 use crate::scene::normals::NormalWeighting;
 use crate::scene::object::{self, ShapeKind, WEIGHTING_NAMES};
-use crate::scene::modes::SamplerKind;
 use crate::scene::scene_file::{self, LightFile, RenderFile, SceneFile};
-use crate::shade::shade_lanes::ShadingKernel;
-use crate::scene::modes::{BackFaces, ClampMode, ShadingMode};
-use crate::base::transform::Transform;
 use crate::scene::validate::Ctx;
 use glam::{DVec3, DVec4, Vec3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+
+/// Largest spot exponent accepted (OpenGL allows [0, 128]); as for the shininess, beyond 1e4
+/// the cone's falloff is narrower than f64 resolves usefully.
+pub const MAX_SPOT_EXPONENT: f64 = 1e4;
+const _: () = assert!(MAX_SPOT_EXPONENT <= crate::base::power::MAX_SQUARING_EXPONENT);
 
 /// Extra EXR layers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -94,9 +98,6 @@ pub struct Features {
     /// Some material has alpha < 1.
     pub translucency: bool,
     pub shadows: bool,
-    /// Some object is shaded one hit at a time by the scalar path: an analytic shape, or
-    /// flat or Gouraud shading (lit at the centroid or the corners; `shade_lanes::eligible`).
-    pub scalar_shading: bool,
 }
 
 pub struct Scene {
@@ -112,9 +113,6 @@ pub struct Scene {
     /// The object of every analytic primitive.
     pub analytic_object: Vec<u32>,
     pub features: Features,
-    /// Which code shades the hits it can ([`ShadingKernel::best`] unless chosen): results do
-    /// not depend on it.
-    pub shading_kernel: ShadingKernel,
     /// Things the user should know that do not stop the render.
     pub warnings: Vec<String>,
 }
@@ -158,16 +156,6 @@ impl Scene {
         } else {
             m
         }
-    }
-
-    /// Chooses the shading kernel; one the CPU lacks falls back to [`ShadingKernel::Portable`]
-    /// (the same lanes without wide registers), so a choice never changes a result.
-    pub fn set_shading_kernel(&mut self, kernel: ShadingKernel) {
-        self.shading_kernel = if kernel.available() {
-            kernel
-        } else {
-            ShadingKernel::Portable
-        };
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -308,7 +296,6 @@ fn resolve(file: SceneFile, path: &Path, quality: BuildQuality) -> Result<Scene>
     let features = Features {
         translucency: materials.iter().any(|m| m.alpha() < 1.0),
         shadows: settings.shadows && !lights.is_empty(),
-        scalar_shading: !objects.iter().all(crate::shade::shade_lanes::object_eligible),
     };
     Ok(Scene {
         source: path.to_path_buf(),
@@ -321,7 +308,6 @@ fn resolve(file: SceneFile, path: &Path, quality: BuildQuality) -> Result<Scene>
         triangle_object,
         analytic_object,
         features,
-        shading_kernel: ShadingKernel::best(),
         warnings,
     })
 }
@@ -484,7 +470,7 @@ fn light_from(
         &key("spot_exponent"),
         l.spot_exponent.unwrap_or(0.0),
         0.0,
-        1e4,
+        MAX_SPOT_EXPONENT,
     )?;
     let w = pos[3];
     if w == 0.0 {

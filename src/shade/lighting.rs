@@ -15,10 +15,10 @@
 //! multiplies the relative error of x by 1000, so f32's 6e-8 would become 6e-5, far outside the
 //! 1e-6 this renderer promises (tests/lighting.rs shows it).
 
-use crate::scene::modes::SpecularModel;
+use crate::base::power;
 use crate::scene::light::{Light, LightColors};
 use crate::scene::material::Material;
-use crate::base::power;
+use crate::scene::modes::SpecularModel;
 use glam::{DVec3, DVec4};
 
 /// One light's three terms at a point, each already scaled by att * spot and the material.

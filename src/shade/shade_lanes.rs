@@ -20,16 +20,17 @@
 //! Flat and Gouraud shading (which light the corners) and analytic shapes stay scalar: the
 //! integrator sends only [`eligible`] hits here.
 
-use crate::shade::gather::{Gather, Loops};
+use crate::accel::batch::Rays;
+use crate::accel::ray::Hit;
 use crate::base::isa::{self, CpuKernel, Isa};
+use crate::base::power;
+use crate::base::wide::{Arrays, F, Lanes, M, N, V3};
 use crate::scene::light::{Attenuation, Light};
 use crate::scene::modes::SpecularModel;
-use crate::base::power;
-use crate::accel::ray::{Hit, Rays};
-use crate::scene::resolved::{Body, Object, Scene};
 use crate::scene::modes::{BackFaces, ClampMode, ShadingMode};
+use crate::scene::resolved::{Body, Object, Scene};
+use crate::shade::gather::{Gather, Loops};
 use crate::shade::surface::TrianglePlane;
-use crate::base::wide::{Arrays, F, Lanes, M, N, V3};
 use glam::{DVec3, DVec4};
 
 pub use crate::base::wide::N as LANES;
@@ -238,8 +239,8 @@ fn shade_with(
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::*;
-    use crate::shade::gather::x86::Avx512;
     use crate::base::wide;
+    use crate::shade::gather::x86::Avx512;
 
     #[target_feature(enable = "avx2")]
     pub(super) fn refine_avx2(

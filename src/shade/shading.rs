@@ -25,8 +25,8 @@
 //! colours are interpolated and the fixed-point framebuffer clamps); `None` keeps HDR values.
 
 use crate::scene::modes::{BackFaces, ClampMode, ShadingMode, SpecularModel};
-use crate::shade::lighting;
 use crate::scene::resolved::Scene;
+use crate::shade::lighting;
 use crate::shade::surface::Surface;
 use glam::{DVec3, DVec4};
 

@@ -1,4 +1,4 @@
-//! The shadow rays of sixteen shaded lanes at once: [`integrator::shadow_ray`] over the
+//! The shadow rays of sixteen shaded lanes at once: [`shadow::shadow_ray`] over the
 //! f64 lanes of [`crate::base::wide`], with the same operations in the same order, so every ray has
 //! the scalar function's bits. The scalar function stays the definition and the oracle:
 //! tests/shade_lanes.rs compares the rays of every lane with it.
@@ -7,14 +7,14 @@
 //! light) and a dozen dependent products; one lane at a time that was about 5 % of a 64-spp
 //! headline render with shadows, in the same lanes it is a few instructions per ray.
 //!
-//! [`integrator::shadow_ray`]: crate::render::integrator::shadow_ray
+//! [`shadow::shadow_ray`]: crate::shade::shadow::shadow_ray
 
-use crate::render::integrator::SHADOW_OFFSET;
+use crate::base::wide::{Arrays, F, Lanes, M, N, V3};
 use crate::scene::light::Light;
+use crate::scene::modes::{BackFaces, ShadingMode};
 use crate::scene::resolved::Scene;
 use crate::shade::shade_lanes::{ShadingKernel, SurfaceLanes};
-use crate::scene::modes::{BackFaces, ShadingMode};
-use crate::base::wide::{Arrays, F, Lanes, M, N, V3};
+use crate::shade::shadow::SHADOW_OFFSET;
 
 /// The shadow rays toward one light of the lanes of a [`SurfaceLanes`]: lane `k` casts a ray
 /// when bit `k` of `cast` is set, from `origin` along `dir` up to `t_max`.
@@ -25,7 +25,7 @@ pub struct ShadowLanes {
     pub t_max: F,
 }
 
-/// The rays `integrator::shadow_ray(p, ng, light, Some(lit normal))` gives the first
+/// The rays `shadow::shadow_ray(p, ng, light, Some(lit normal))` gives the first
 /// `s.len` lanes of `s`; lanes that are culled back faces (`cull`) cast none.
 pub fn shadow_rays(
     kernel: ShadingKernel,

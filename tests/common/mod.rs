@@ -19,6 +19,7 @@ pub fn render_with(scene: &Scene, threads: usize, tile_size: u32) -> Image {
         threads: Some(threads),
         tile_size,
         progress: false,
+        ..RenderOptions::default()
     };
     render(scene, &opts).expect("render").0
 }
