@@ -62,7 +62,7 @@
 #[path = "common/sha256.rs"]
 mod sha256;
 
-use refshade::film::film::Image;
+use refshade::film::image::Image;
 use refshade::film::output::{Encoding8, to_u8};
 use refshade::render::tiles::{RenderOptions, render};
 use refshade::scene::light::Light;

@@ -19,7 +19,7 @@
 //! results/opengl/: one PNG per entry (OpenGL | refshade | difference) and README.md with the
 //! table and the clamp and highlight findings.
 
-use refshade::film::film::{Channel, Image};
+use refshade::film::image::{Channel, Image};
 use refshade::film::output::{Encoding8, rgba8};
 use refshade::render::tiles::{RenderOptions, render};
 use refshade::scene::modes::SamplerKind;

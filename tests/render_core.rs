@@ -153,7 +153,7 @@ fn output_is_bit_identical_at_any_thread_count_and_tile_size() {
     let d = render_with(&s, 1, 1);
     // More workers than cores, each taking tiles from the shared counter as it frees up.
     let e = render_with(&s, 3, 5);
-    let bits = |img: &refshade::film::film::Image| -> Vec<u32> {
+    let bits = |img: &refshade::film::image::Image| -> Vec<u32> {
         img.pixels.iter().flatten().map(|v| v.to_bits()).collect()
     };
     assert_eq!(bits(&a), bits(&b));

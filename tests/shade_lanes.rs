@@ -6,7 +6,7 @@ mod common;
 
 use refshade::accel::batch::Rays;
 use refshade::accel::camera_rays::CameraRays;
-use refshade::film::film::Image;
+use refshade::film::image::Image;
 use refshade::render::integrator::Kernels;
 use refshade::render::tiles::RenderOptions;
 use refshade::scene::modes::SamplerKind;

@@ -10,7 +10,7 @@
 mod common;
 use common::scene;
 use glam::{DMat4, DVec2, DVec3, DVec4, Vec4Swizzles};
-use refshade::film::film::{Channel, Image};
+use refshade::film::image::{Channel, Image};
 use refshade::render::tiles::{RenderOptions, render};
 use refshade::scene::resolved::{Body, Scene};
 

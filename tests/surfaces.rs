@@ -236,7 +236,7 @@ material = "m"
 "#;
     let s = scene(text);
     let img = render(&s, &RenderOptions::default()).unwrap().0;
-    let refshade::film::film::Channel::U32(ids) = &img.layers[0].channels[0].1 else {
+    let refshade::film::image::Channel::U32(ids) = &img.layers[0].channels[0].1 else {
         panic!()
     };
     let mut colour = std::collections::HashMap::new();

@@ -28,7 +28,7 @@ mod mitsuba;
 use refshade::accel::bvh::BuildQuality;
 use refshade::accel::traversal::Traversal;
 use refshade::base::error::{Error, Result};
-use refshade::film::film::Image;
+use refshade::film::image::Image;
 use refshade::render::integrator::Kernels;
 use refshade::render::tiles::{RenderOptions, render};
 use refshade::scene::modes::SamplerKind;

@@ -1,4 +1,4 @@
 //! Pixels: the film's sums and the image files.
 
-pub mod film;
+pub mod image;
 pub mod output;

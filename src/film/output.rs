@@ -9,7 +9,7 @@
 //! the premultiplied colour is divided by alpha where alpha > 0.
 
 use crate::base::error::{Error, Result};
-use crate::film::film::{Channel, Image};
+use crate::film::image::{Channel, Image};
 use std::path::{Path, PathBuf};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

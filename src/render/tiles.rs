@@ -11,7 +11,7 @@ use crate::accel::camera_rays::CameraRays;
 use crate::accel::ray::{HitKey, Ray};
 use crate::base::error::{Error, Result};
 use crate::base::memory;
-use crate::film::film::{Channel, Image, LayerData, PixelSum};
+use crate::film::image::{Channel, Image, LayerData, PixelSum};
 use crate::render::integrator::{Counters, Kernels, Tracer};
 use crate::sample::raygen::{Group, Kernel, RayGen};
 use crate::scene::modes::BackFaces;

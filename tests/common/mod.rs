@@ -1,7 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use refshade::film::film::Image;
+use refshade::film::image::Image;
 use refshade::render::tiles::{RenderOptions, render};
 use refshade::scene::resolved::Scene;
 use std::path::Path;
