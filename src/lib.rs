@@ -7,34 +7,32 @@
 //!
 //! ## From scene file to pixel
 //!
+//! src/ has one folder per stage, in the order data flows; a stage imports only from itself
+//! and the stages above it in this list (tests/layering.rs checks it), with `base/` under all.
+//!
 //! ```text
-//! scene file (TOML)           scene_file.rs   parse: unknown keys and wrong types rejected
-//!   -> validated scene        scene.rs        defaults, names -> indices, world space
-//!        camera.rs  material.rs  light.rs  object.rs (transform.rs, obj.rs, shapes.rs,
-//!        teapot.rs, normals.rs, mesh.rs)
-//!   -> accelerator            geometry.rs     bvh.rs (obvhs nodes, own robust traversal),
-//!                                             packet.rs (8/16-ray SIMD packets, grouped:
-//!                                             packet/frustum.rs),
-//!                                             triangle.rs (watertight test), analytic.rs
-//!   -> camera rays            camera.rs, sampler.rs     one batch per tile and sample group,
-//!                             raygen.rs                 generated in SIMD lanes, kept in
-//!                             camera_rays.rs            lanes (f64 and f32 per field)
-//!   -> hit                    ray.rs          (t, primitive) in a total order
-//!   -> surface record         surface.rs      f64 refinement, normals, uv
-//!   -> shading mode           shading.rs      flat / faceted / Gouraud / Phong, back faces
-//!   -> lighting model         lighting.rs     OpenGL 2.1 section 2.14.1, in f64
-//!   -> 16 hits at once        shade_lanes.rs  surface + shading + lighting over f64 lanes
-//!                                             (wide.rs, loads: gather.rs), bit-identical
-//!                                             to the three above
-//!   -> compositing, shadows   integrator.rs   front-to-back through translucent surfaces;
-//!                             shadow_lanes.rs 16 shadow rays at once, bit-identical
-//!   -> film                   film.rs         box filter, f64 sums in sample order
-//!   -> image files            output.rs       EXR float32 linear / PNG 8-bit sRGB
+//! base/     error.rs  isa.rs (instruction sets)  wide.rs (f64 lanes)  power.rs (x^s)
+//!           transform.rs  memory.rs (what fits)
+//! accel/    rays and the accelerator, built from the scene's triangles and shapes:
+//!           ray.rs (Ray, Hit in a total order)  camera_rays.rs (camera rays in lanes)
+//!           batch.rs (a batch in either form)  triangle.rs (watertight test)  analytic.rs
+//!           bvh.rs (obvhs nodes, own robust traversal)  packet.rs, packet/ (8/16-ray SIMD
+//!           packets, grouped)  traversal.rs (batch queries, the traversal choice)  geometry.rs
+//! scene/    scene file (TOML) -> validated, resolved scene in world space:
+//!           scene_file.rs (parse)  validate.rs  modes.rs (shading, back faces, clamp,
+//!           specular form, sampler)  material.rs  light.rs  camera.rs  mesh.rs  obj.rs
+//!           shapes.rs  teapot.rs  normals.rs  object.rs  resolved.rs (Scene)  export.rs (JSON)
+//! sample/   sampler.rs (where each sample goes)  raygen.rs (a batch's camera rays in lanes)
+//! shade/    hit -> colour: surface.rs (f64 record, normals, uv)  shading.rs (flat / faceted /
+//!           Gouraud / Phong, back faces)  lighting.rs (OpenGL 2.1 section 2.14.1, f64)
+//!           shadow.rs (the shadow ray)  shade_lanes.rs, gather.rs, shadow_lanes.rs (the same
+//!           for 16 hits in f64 lanes, bit-identical)
+//! film/     image.rs (f64 sums in sample order, box filter)  output.rs (EXR / PNG)
+//! render/   integrator.rs (layers, compositing, shadows; the kernels it runs)  tiles.rs (the
+//!           parallel tile loop, render options)  progress.rs  debug_pixel.rs (one pixel)
 //! ```
-//! `render.rs` runs the loop in parallel tiles, `bench.rs` times fixed scenes end to end, `export.rs` writes the resolved scene for the
-//! Mitsuba and OpenGL cross-checks, `debug_pixel.rs` explains one pixel, `isa.rs` detects the
-//! instruction sets the lane kernels run on, `memory.rs` refuses meshes and images that cannot
-//! fit in the memory left.
+//! The command line (src/main.rs, src/cli/: the benchmark harness, which also starts Mitsuba)
+//! is a separate crate on top of the library.
 //!
 //! ## Conventions
 //! - World space is right-handed; the camera's eye space is OpenGL's (looks down -z, +y up).
