@@ -14,7 +14,7 @@ count() { # scene, extra args...
 	s=$1
 	shift
 	valgrind --tool=callgrind --callgrind-out-file="$D/cg.out" \
-		--toggle-collect='refshade::render::render_tile' \
+		--toggle-collect='refshade::render::tiles::render_tile' \
 		"$R" render "$s" -o "$D/x.png" --quiet --threads 1 "$@" 2>&1 |
 		sed -n 's/.*Collected : \([0-9]*\).*/\1/p'
 }

@@ -7,8 +7,9 @@
 //!
 //! ## From scene file to pixel
 //!
-//! src/ has one folder per stage, in the order data flows; a stage imports only from itself
-//! and the stages above it in this list (tests/layering.rs checks it), with `base/` under all.
+//! src/ has one folder per stage. A stage imports only from itself and the stages above it in
+//! this list (tests/layering.rs checks it): the same order as the data's, except that the
+//! accelerator comes before the scene, which builds it from its triangles and shapes.
 //!
 //! ```text
 //! base/     error.rs  isa.rs (instruction sets)  wide.rs (f64 lanes)  power.rs (x^s)
