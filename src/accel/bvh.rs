@@ -55,9 +55,9 @@ const CULL_SLACK: f32 = 32.0 * f32::EPSILON;
 
 /// How much effort the build spends on tree quality; each maps to an obvhs preset.
 ///
-/// The default is `VeryFast`: at 998,000 triangles it builds in 0.43-0.49 s against medium's
-/// 0.63-0.81 s, and renders the headline scenes with 1.1-1.8 % more instructions
-/// (results/performance.md, "BVH build"); `--bvh medium` buys that back for long renders.
+/// The default is `VeryFast`: on a large mesh it builds markedly faster than medium, and its
+/// tree costs only slightly more instructions to render (results/performance.md, "BVH build");
+/// `--bvh medium` buys that back for long renders.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum BuildQuality {
     /// `very_fast_build`: PLOC search distance 1, little reinsertion.
@@ -351,8 +351,8 @@ impl Bvh {
         if let Some(slot) = slot_seen.iter().position(|s| !s) {
             return err(format!("triangle slot {slot} is in no leaf"));
         }
-        // A bitmap rather than sorting a copy of the ids: sorting was a fifth of the
-        // build's instructions at 1M triangles (callgrind).
+        // A bitmap rather than sorting a copy of the ids: one linear pass, where a sort is a
+        // large share of the whole build's work on a big mesh.
         let mut id_seen = vec![false; self.ids.iter().max().map_or(0, |&m| m as usize + 1)];
         for &id in &self.ids {
             if std::mem::replace(&mut id_seen[id as usize], true) {

@@ -7,11 +7,11 @@
 //! single-ray fallbacks, which write a [`Ray`] out when they need one) and rounded to f32
 //! (`as f32`, to nearest, as the packet kernels round a `Ray`), with the shared three once.
 //!
-//! Why: as 56-byte `Ray` structs a 1024-ray batch was 57 KB written by the ray generator's
-//! transposes and read back by the packets' (together 7 % of the headline 64-spp render's
-//! profile), larger than L1. In lanes the generator's loops end in the arrays themselves, a
-//! packet loads its sixteen rays with three vector loads and three broadcasts, and a record
-//! gathers three f64 per hit instead of six. A batch of camera rays also promises camera
+//! Why: as 56-byte `Ray` structs a 1024-ray batch would be 57 KB, larger than L1, written by
+//! the ray generator's transposes and read back by the packets' (results/performance.md). In
+//! lanes the generator's loops end in the arrays themselves, a packet loads its sixteen rays
+//! with three vector loads and three broadcasts, and a record gathers three f64 per hit
+//! instead of six. A batch of camera rays also promises camera
 //! queries: every key is [`HitKey::START`](crate::accel::ray::HitKey::START).
 
 use crate::accel::ray::Ray;
@@ -101,9 +101,9 @@ impl CameraRays {
     }
 
     /// Ray `i` as a struct. Built in registers: assembled in an array at the varying fields'
-    /// (dynamic) offsets, it was stored field by field and reloaded as vectors at once, which
-    /// store forwarding cannot serve (the shadows cross-check scene, which writes out every
-    /// camera ray, took 1.25x as long).
+    /// (dynamic) offsets, it would be stored field by field and reloaded as vectors at once,
+    /// which store forwarding cannot serve: a stall per ray for scenes that write out every
+    /// camera ray (such as the shadows cross-check scene).
     #[inline(always)]
     pub fn ray(&self, i: usize) -> Ray {
         assert!(i < self.len);

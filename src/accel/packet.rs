@@ -867,8 +867,8 @@ impl<V: Lanes> Packet<V> {
                 }
                 tq.store(&mut t);
                 // triangle::intersect's u and v, the same quotients: two vector divisions
-                // here cost less than two scalar ones per hit taken (about seven lanes take
-                // a hit per triangle some lane is inside, on the headline). Any-hit callers
+                // here cost less than two scalar ones per hit taken, because several lanes of
+                // a packet take their hit from each triangle some lane is inside. Any-hit callers
                 // read only whether there is a hit (`occluded`): no u and v.
                 if !ANY_HIT && !self.lane_accept {
                     e.e1.div(e.det).store(&mut u);
@@ -964,8 +964,8 @@ struct Edges<V> {
 
 /// Packets whose directions spread wider than this (the cosine of every lane's direction to
 /// their mean) are traced one ray at a time: their lanes would part at the first nodes and
-/// the packet would pay for every lane at every node (random rays ran 1.5-2.5 times slower as
-/// packets than one by one in `cargo bench --bench traversal`).
+/// the packet would pay for every lane at every node, so incoherent rays are slower as
+/// packets than one by one (results/performance.md).
 const COHERENT_COS: f32 = 0.9;
 
 #[cfg(test)]
@@ -1010,10 +1010,10 @@ fn run<V: Lanes, const ANY_HIT: bool>(
     };
     // A depth-first walk that descends into one child and pushes the other holds at most one
     // entry per level.
-    // On this call's stack frame (one call per batch of up to 1024 rays; heap buffers allocated
-    // and freed per call were 3 % of a background-only render).
+    // On this call's stack frame, so a call (one per batch of up to 1024 rays) allocates
+    // nothing: where rays meet little, a heap buffer per call is a measurable share of the work.
     // Built when a packet first goes alone: grouped batches (nearly every camera batch)
-    // never touch it, and filling it cost 1.5 cycles per camera ray.
+    // never touch it, so they do not pay for filling it.
     let depth = bvh.stats().depth + 1;
     let mut stack = None;
     let mut group_stack = frustum::GroupStack::new();

@@ -37,9 +37,9 @@ use crate::accel::bvh::{Bvh, FAR_SCALE};
 pub(super) const MAX_GROUP: usize = 64;
 
 /// Packets of a smaller group tried when a whole group's packets cannot share one interval
-/// test (`packet::run`): the group of the 8-lane kernels, and of the AVX-512 kernel before
-/// session 9. Without it the translucent benchmark scene, whose batches of shadow rays toward
-/// nine lights seldom make a coherent 64-packet group, rendered 1.2x slower.
+/// test (`packet::run`), the size of the 8-lane kernels' group. Batches of shadow rays toward
+/// several lights (as in the translucent benchmark scene) seldom make a coherent 64-packet
+/// group, but their quarters often do; without it their packets would go down one by one.
 pub(super) const SUBGROUP: usize = 16;
 
 /// The packets of a group must point within this cosine of the group's mean direction (about
@@ -200,7 +200,7 @@ fn group_t_hi<V: Lanes>(ps: &[Packet<V>]) -> f32 {
 }
 
 /// The group walk's stack of (node, the group's entry distance): on the call's own stack
-/// frame up to 64 entries (a batch allocated it anew before).
+/// frame up to 64 entries, so a batch allocates nothing for it.
 pub(super) type GroupStack = smallvec::SmallVec<[(u32, f32); 64]>;
 
 /// Traces the packets `ps` (with their queries `qs`) through `bvh` under one interval test.

@@ -2,12 +2,12 @@
 //! lanes in an AVX-512 register, 8 lanes in an AVX2 register, and 8 lanes in a plain array for
 //! the portable kernel. The traversal is written once against this interface.
 //!
-//! Why explicit intrinsics: the previous kernel was lane loops over `[f32; N]` arrays left to
-//! LLVM's auto-vectoriser. `objdump` of its AVX-512 build shows most loops did vectorise, but
-//! next to scalar remnants (about 290 scalar `ss` instructions in the kernel: per-lane set-up,
-//! permutation picks, masks folded to bits lane by lane) and `[f32; N]` arrays kept in memory
-//! between loops. Here every value of a packet is one register and every mask a `k` register
-//! (AVX-512) or one vector (AVX2), whatever the optimiser's cost model decides.
+//! Why explicit intrinsics: lane loops over `[f32; N]` arrays left to LLVM's auto-vectoriser
+//! mostly vectorise, but next to scalar remnants (per-lane set-up, permutation picks, masks
+//! folded to bits lane by lane; `objdump` of an AVX-512 build shows them) and with the
+//! `[f32; N]` arrays kept in memory between loops. Here every value of a packet is one
+//! register and every mask a `k` register (AVX-512) or one vector (AVX2), whatever the
+//! optimiser's cost model decides.
 //!
 //! Every operation is the IEEE operation of the scalar code, lane by lane, so a lane rounds
 //! exactly as the scalar test does:
@@ -730,16 +730,15 @@ mod x86 {
         }
         /// One masked 6-double load and one conversion per ray, then a 16 x 8 -> 8 x 16
         /// transpose in registers (three rounds of two-source permutes). Lane by lane the same
-        /// round-to-nearest conversion as `as f32`; it replaces 96 scalar conversions and
-        /// stores whose reload as vectors stalled on store forwarding.
+        /// round-to-nearest conversion as `as f32`, instead of 96 scalar conversions and
+        /// stores whose reload as vectors would stall on store forwarding.
         #[inline(always)]
         fn load_rays(rays: &[Ray]) -> [Self; 6] {
             if !RAY_STARTS_WITH_SIX_F64 {
                 return load_rays_scalar(rays);
             }
             // No closures or `array::from_fn` here: a closure does not inherit the entry
-            // point's target features, so the intrinsics in it were not inlined (measured:
-            // a quarter slower).
+            // point's target features, so the intrinsics in it would not be inlined.
             unsafe {
                 let missing = _mm512_setr_pd(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
                 // z[j]: rays 2j (elements 0..8) and 2j + 1 (8..16), each [ox oy oz dx dy dz 0 0].
