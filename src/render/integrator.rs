@@ -204,8 +204,7 @@ impl Tracer {
         let all_lanes = lanes && scene.objects.iter().all(shade_lanes::object_eligible);
         // Then that loop also writes the misses' results, and nothing else needs a first value:
         // a hit's result is written by its lanes or, if it goes on, from its path. Filling all
-        // of `out` first stored 32 bytes per ray into a batch too large for L1 (2.3 % of the
-        // headline's profile).
+        // of `out` first would store 32 bytes per ray into a batch too large for L1.
         let fast_first = !layered && all_lanes;
         if !fast_first {
             out.fill(miss);

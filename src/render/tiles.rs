@@ -134,12 +134,10 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Image, Stats)> {
     // keeps its buffers from tile to tile (as Mitsuba's block scheduler does). rayon's
     // `par_iter` instead splits the tiles into a few long runs at the start (a quarter of the
     // image per run on two threads) and splits a run further only when another worker steals
-    // it, so when one worker lost its core mid-run the other waited for it at the end. On
-    // this shared machine, in 32 renders of the headline at 64 spp (0.25-0.3 s each), the two
-    // workers' last tiles ended a median 4 and 18 ms apart (two runs) and at most 126 ms;
-    // handed out one at a time, at most 0.3 ms (results/performance.md, session 9).
-    // `with_max_len(1)` evened them too but gave every tile new buffers (map_init's state is
-    // per job), and measured 4 % slower in a paired run.
+    // it, so when one worker loses its core mid-run the other waits for it at the end. Handed
+    // out one at a time, a worker that loses its core delays only its own tile, and the
+    // workers end close together (results/performance.md). `with_max_len(1)` evens them too
+    // but gives every tile new buffers (map_init's state is per job), so it is slower.
     let next = AtomicUsize::new(0);
     let slots: Vec<OnceLock<TileResult>> = tiles.iter().map(|_| OnceLock::new()).collect();
     pool.broadcast(|_| {
@@ -244,13 +242,9 @@ const BATCH_RAYS: usize = 256;
 
 /// Sample groups of the same pixels in one batch: up to 64 samples of a 4 x 4 pixel block,
 /// 1024 rays, which the AVX-512 kernel walks down the tree as one group of 64 packets
-/// (packet/frustum.rs) where four batches of 256 rays walked it four times. Session 9, render
-/// alone of the headline at 64 spp, interleaved against batches of one group (old / new per
-/// round, median): 1.043 (two threads, 10 rounds), 1.010 (one thread, 8 rounds); a first
-/// version that grouped 64 packets in the 8-lane kernels too: 1.016 and 1.020 (two threads),
-/// 1.095, 1.005 and 1.036 (one thread), whole process 1.006. The tracer's buffers then live in
-/// L2 rather than L1. The 8-lane kernels keep groups of 16 packets (128 rays): callgrind on the
-/// AVX2 kernel -0.2 % instructions.
+/// (packet/frustum.rs), where four batches of 256 rays would walk it four times; the inner
+/// nodes saved outweigh the tracer's buffers living in L2 rather than L1. The 8-lane kernels
+/// keep groups of 16 packets (128 rays). The timings: results/performance.md.
 const GROUPS_PER_BATCH: usize = 4;
 
 /// A worker's buffers, kept from tile to tile by its loop in [`render`]: a tile allocates and

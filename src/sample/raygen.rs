@@ -1,9 +1,9 @@
 //! Camera rays for a batch, in SIMD lanes.
 //!
 //! [`SamplerKind::offset`] and [`Camera::ray`] define every camera ray and stay the oracle.
-//! Called once per ray they cost about 15 % of the headline 64-spp render: each ray waits on
-//! two SplitMix64 hashes and two to four f64 divisions. Here the same computation runs over a
-//! whole batch in one vectorised loop (8 rays per zmm register, 4 per ymm).
+//! Called once per ray they are a sizeable share of a render: each ray waits on two SplitMix64
+//! hashes and two to four f64 divisions. Here the same computation runs over a whole batch in
+//! one vectorised loop (8 rays per zmm register, 4 per ymm).
 //!
 //! **The same rays, bit for bit.** Each lane performs the scalar code's IEEE operations in the
 //! scalar code's order: [`uniform2`] itself per lane (integer operations, exact at any lane
@@ -21,11 +21,11 @@
 //! `#[target_feature]` entry points, chosen at run time as the packet kernels are
 //! (`packet.rs`). Every function the entry points call is `#[inline(always)]`, so it is
 //! compiled with their features. The lane loops have a run-time trip count on purpose: LLVM
-//! fully unrolls a fixed 8-lane loop first, and the center and grid loops then stayed scalar
+//! fully unrolls a fixed 8-lane loop first, and the center and grid loops then stay scalar
 //! (`objdump`: `vdivsd`), while the loop vectoriser takes the run-time loop in every variant.
 //! The loops end in the batch's own per-field arrays ([`CameraRays`]): the three fields that
-//! vary in f64 and rounded to f32. (Until session 10 they were copied into 56-byte `Ray`
-//! structs by an AVX-512 transpose, which the packet kernels transposed back.)
+//! vary in f64 and rounded to f32, not `Ray` structs that the packet kernels would transpose
+//! back (camera_rays.rs says why).
 
 use crate::accel::camera_rays::CameraRays;
 use crate::sample::sampler::uniform2;
@@ -239,8 +239,8 @@ impl RayGen {
     /// lanes.
     ///
     /// Split, because in one loop each lane's long dependency chain (four 64-bit products of
-    /// the two hashes, then the f64 chain) filled the scheduler with waiting instructions and
-    /// little more than one 8-ray iteration was in flight; the short loops overlap many.
+    /// the two hashes, then the f64 chain) fills the scheduler with waiting instructions and
+    /// little more than one 8-ray iteration is in flight; the short loops overlap many.
     #[inline(always)]
     fn run<const HASH: bool, const STRATA: bool, const ORTHO: bool, const RECIP: bool>(
         &self,
