@@ -379,9 +379,9 @@ impl Lanes for Arrays {
     fn ne(a: [f64; N], b: [f64; N]) -> [i64; N] {
         zip(a, b, |x, y| -((x != y) as i64))
     }
-    /// A bitwise blend: written as an `if`, LLVM turned some of these selects into a branch
-    /// per lane around the operand's arithmetic (a 64-spp render where every ray hits took
-    /// 1.10x as long with the AVX2 lanes, paired).
+    /// A bitwise blend: written as an `if`, LLVM turns some of these selects into a branch
+    /// per lane around the operand's arithmetic, which slows the AVX2 lanes where every ray
+    /// hits (results/performance.md).
     #[inline(always)]
     fn select(m: [i64; N], a: [f64; N], b: [f64; N]) -> [f64; N] {
         let mut r = [0.0; N];

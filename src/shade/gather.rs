@@ -7,8 +7,8 @@
 //!
 //! Why gathers: lane-by-lane reads store each value to the stack alone, and the vector loads of
 //! the rows then wait until those stores reach the cache (a store cannot forward to a wider
-//! load). In a profile of the 64-spp fill render most of `refine_avx512`'s time sat on those
-//! reloads; a gather puts the sixteen values straight into a register.
+//! load), long enough to dominate the refinement (`refine_avx512`; results/performance.md); a
+//! gather puts the sixteen values straight into a register.
 
 use crate::accel::camera_rays::{WideFields, varying_field};
 use crate::accel::ray::{Hit, Ray};

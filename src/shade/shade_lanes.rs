@@ -5,17 +5,16 @@
 //! oracle: `ShadingKernel::Scalar` renders with it, and tests/shade_lanes.rs compares the two
 //! bit for bit on every scene and kernel.
 //!
-//! Why: per sample the refinement and the lighting model took about ten divisions and five
-//! square roots in f64 (five and four since the shared reciprocals of `surface::TrianglePlane`
-//! and `lighting::toward`). A scalar `divsd` issues once every 4 cycles; `vdivpd` on 8 lanes
-//! once every 16, so the lanes halve that floor and run the multiplies and adds around it in
-//! SIMD (a 64-spp headline render spent 38 % of its time in these two steps, one hit at a
-//! time). Since then the divider no longer limits them (results/performance.md, session 6:
-//! removing a division and a square root per hit changed nothing measurable).
+//! Why: per sample the refinement and the lighting model take about five divisions and four
+//! square roots in f64 (ten and five without the shared reciprocals of
+//! `surface::TrianglePlane` and `lighting::toward`). A scalar `divsd` issues once every 4
+//! cycles; `vdivpd` on 8 lanes once every 16, so the lanes halve that floor and run the
+//! multiplies and adds around it in SIMD; one hit at a time these two steps are a large part
+//! of a render. In the lanes the divider no longer limits them: one division and one square
+//! root fewer per hit make no measurable difference (results/performance.md).
 //! Moving the data costs as much as the arithmetic: the inputs arrive by gathers
 //! (`gather.rs`), a chunk on one mesh looks the mesh up once, and a chunk of one material
-//! lights with it as constants. Those took the per-hit cost on sphere100k (AVX-512) from
-//! 35 to 20 ns for the records and from 22 to 15 ns for the colours (the `per_hit` bench).
+//! lights with it as constants (the `per_hit` bench measures both steps per hit).
 //!
 //! Flat and Gouraud shading (which light the corners) and analytic shapes stay scalar: the
 //! integrator sends only [`eligible`] hits here.
@@ -153,7 +152,7 @@ impl SurfaceLanes {
 
 /// The surface records of `items` (at most [`LANES`], each `(ray index into rays, index into
 /// hits)`, the hit on an [`eligible`] object), as `surface::surface` builds them. Indices, not
-/// copies: a copied `Hit` pushed and reloaded stalled store forwarding (5 % of a render).
+/// copies: a copied `Hit` pushed and reloaded stalls store forwarding.
 pub fn refine(
     kernel: ShadingKernel,
     scene: &Scene,
@@ -202,8 +201,8 @@ pub enum Shaded {
 /// fragment is opaque after compositing, or the depth limit is 1), the resolved results; else
 /// the colours. Culled lanes must not be passed (their rays go on untouched).
 ///
-/// Only the AVX-512 lanes resolve: with the lane loops (AVX2) a render where every ray hits
-/// took 1.07x as long as with the scalar take (paired, 15 pairs), with AVX-512 0.97x.
+/// Only the AVX-512 lanes resolve: with the lane loops (AVX2) resolving here is slower than
+/// the scalar take, with AVX-512 faster (results/performance.md).
 pub fn shade_first(
     kernel: ShadingKernel,
     scene: &Scene,

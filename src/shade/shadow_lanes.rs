@@ -4,8 +4,8 @@
 //! tests/shade_lanes.rs compares the rays of every lane with it.
 //!
 //! Why: one shadow ray costs a square root and three divisions (the unit vector to a point
-//! light) and a dozen dependent products; one lane at a time that was about 5 % of a 64-spp
-//! headline render with shadows, in the same lanes it is a few instructions per ray.
+//! light) and a dozen dependent products; one lane at a time that is a visible share of a
+//! render with shadows, in the same lanes it is a few instructions per ray.
 //!
 //! [`shadow::shadow_ray`]: crate::shade::shadow::shadow_ray
 
