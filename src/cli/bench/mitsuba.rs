@@ -4,11 +4,11 @@
 //! with one Mitsuba render.
 //!
 //! Why in pairs: this machine's load drifts within seconds (another tenant's work, which the
-//! guest cannot see). Timed one block after the other, minutes apart, the two medians met
-//! different loads: in session 8 the 64-spp render ratio of seven such runs ranged over
-//! 0.66-1.10. Alternated, each pair meets the same load, and the median of the pair ratios
-//! is the comparison; the order inside a pair alternates too, so neither renderer always
-//! runs first after the other one has filled the caches.
+//! guest cannot see). Timed one block after the other, minutes apart, the two medians meet
+//! different loads, and their ratio swings widely from run to run (results/performance.md).
+//! Alternated, each pair meets the same load, and the median of the pair ratios is the
+//! comparison; the order inside a pair alternates too, so neither renderer always runs first
+//! after the other one has filled the caches.
 
 use super::{Timing, time_processes};
 use refshade::base::error::{Error, Result};
