@@ -13,7 +13,7 @@
 //! n is the unit normal, v the unit vector to the eye (a local viewer), l the unit vector to
 //! the light. Products of colours are per channel. Why f64: a highlight x^s with s = 1000
 //! multiplies the relative error of x by 1000, so f32's 6e-8 would become 6e-5, far outside the
-//! 1e-6 this renderer promises (tests/lighting.rs shows it).
+//! 1e-6 this renderer promises (tests/lighting_by_hand.rs shows it).
 
 use crate::base::power;
 use crate::scene::light::{Light, LightColors};

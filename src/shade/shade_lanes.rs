@@ -2,7 +2,7 @@
 //! lighting model (`lighting.rs`, `shading.rs`) of mesh hits with Phong or faceted shading,
 //! written once more over [`crate::base::wide`] lanes with the same operations in the same order, so
 //! every lane's colour has the scalar path's bits. The scalar path stays the definition and the
-//! oracle: `ShadingKernel::Scalar` renders with it, and tests/shade_lanes.rs compares the two
+//! oracle: `ShadingKernel::Scalar` renders with it, and tests/lanes_equal_scalar.rs compares the two
 //! bit for bit on every scene and kernel.
 //!
 //! Why: per sample the refinement and the lighting model take about five divisions and four

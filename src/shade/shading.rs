@@ -7,7 +7,7 @@
 //! - `Gouraud`: the model at the three corners with their vertex normals; the colours are
 //!   interpolated with the hit's barycentric weights. A ray caster's barycentric weights of the
 //!   3D hit point are exactly a GPU's perspective-correct interpolation weights (both are the
-//!   weights of the point on the triangle), which tests/shading.rs checks.
+//!   weights of the point on the triangle), which tests/shading_modes.rs checks.
 //! - `Phong`: the vertex normals interpolated, renormalised, and the model evaluated at the
 //!   sample.
 //!

@@ -1,7 +1,7 @@
 //! The shadow rays of sixteen shaded lanes at once: [`shadow::shadow_ray`] over the
 //! f64 lanes of [`crate::base::wide`], with the same operations in the same order, so every ray has
 //! the scalar function's bits. The scalar function stays the definition and the oracle:
-//! tests/shade_lanes.rs compares the rays of every lane with it.
+//! tests/lanes_equal_scalar.rs compares the rays of every lane with it.
 //!
 //! Why: one shadow ray costs a square root and three divisions (the unit vector to a point
 //! light) and a dozen dependent products; one lane at a time that is a visible share of a
