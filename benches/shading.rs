@@ -9,7 +9,7 @@
 //! specular, shininess 50), its camera hits (4 jittered samples per pixel, in tile batches) traced
 //! once beforehand; then the surface record alone, and the records of a batch followed by their
 //! fragments, as the integrator calls them. The difference of the two is the lighting model.
-//! The same hits through the shading lanes (src/shade_lanes.rs), 16 at a time as the integrator
+//! The same hits through the shading lanes (src/shade/shade_lanes.rs), 16 at a time as the integrator
 //! sends them: `lanes_refine/KERNEL` (the records alone) and `lanes_refine_and_shade/KERNEL`
 //! (records, then colours without shadows), for the best kernel of this CPU and, when that is
 //! avx512, for avx2 as well. Every case reports hits per second.
@@ -20,12 +20,14 @@ mod common;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec4;
-use refshade::integrator::{Counters, trace_batch};
-use refshade::ray::{Hit, HitKey, Ray, Rays};
-use refshade::scene::Scene;
-use refshade::shade_lanes::{self, LANES, ShadingKernel};
-use refshade::shading::fragment;
-use refshade::surface::{Surface, surface};
+use refshade::accel::batch::Rays;
+use refshade::accel::ray::{Hit, HitKey, Ray};
+use refshade::accel::traversal::Traversal;
+use refshade::render::integrator::{Counters, Kernels, trace_batch};
+use refshade::scene::resolved::Scene;
+use refshade::shade::shade_lanes::{self, LANES, ShadingKernel};
+use refshade::shade::shading::fragment;
+use refshade::shade::surface::{Surface, surface};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -92,7 +94,13 @@ fn shade_all(scene: &Scene, batches: &[Vec<Ray>], out: &mut Vec<DVec4>) -> Count
     let mut counters = Counters::default();
     for rays in batches {
         out.resize(rays.len(), DVec4::ZERO);
-        trace_batch(scene, rays, &mut out[..rays.len()], &mut counters);
+        trace_batch(
+            scene,
+            Kernels::default(),
+            rays,
+            &mut out[..rays.len()],
+            &mut counters,
+        );
         black_box(&out);
     }
     counters
@@ -142,7 +150,9 @@ fn headline_hits() -> (Scene, Vec<Vec<(Ray, Hit)>>) {
                 .collect();
             let mut hits = vec![Hit::MISS; rays.len()];
             let keys = vec![HitKey::START; rays.len()];
-            scene.geometry.intersect_batch(&rays, &keys, &mut hits);
+            scene
+                .geometry
+                .intersect_batch(Traversal::Auto, &rays, &keys, &mut hits);
             batches.push(
                 rays.into_iter()
                     .zip(hits)

@@ -1,9 +1,9 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use refshade::film::Image;
-use refshade::render::{RenderOptions, render};
-use refshade::scene::Scene;
+use refshade::film::image::Image;
+use refshade::render::tiles::{RenderOptions, render};
+use refshade::scene::resolved::Scene;
 use std::path::Path;
 
 /// A scene from TOML text; relative paths resolve against tests/.
@@ -19,6 +19,7 @@ pub fn render_with(scene: &Scene, threads: usize, tile_size: u32) -> Image {
         threads: Some(threads),
         tile_size,
         progress: false,
+        ..RenderOptions::default()
     };
     render(scene, &opts).expect("render").0
 }
