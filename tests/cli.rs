@@ -164,6 +164,30 @@ fn debug_pixel_explains_the_hit_and_each_light() {
     assert_eq!(o.status.code(), Some(2));
 }
 
+/// The one-pixel report shows each light's terms where the shading mode evaluates the lighting
+/// model (shading::lit_at, the rule the fragment colour follows): Gouraud at the three corners,
+/// flat at the centroid, faceted and Phong at the sample.
+#[test]
+fn debug_pixel_shows_the_terms_where_the_mode_lights() {
+    let base = std::fs::read_to_string("tests/opengl/scenes/sphere_coarse.toml").unwrap();
+    for (mode, note, corners) in [
+        ("gouraud", "at each corner", 3),
+        ("flat", "at the centroid", 0),
+        ("faceted", "at the sample", 0),
+        ("phong", "at the sample", 0),
+    ] {
+        let path = tmp(&format!("debug_{mode}.toml"));
+        let text = base.replacen("[render]", &format!("[render]\nshading = \"{mode}\""), 1);
+        std::fs::write(&path, text).unwrap();
+        let o = refshade(&["render", path.to_str().unwrap(), "--debug-pixel", "80,80"]);
+        let s = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{mode}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(s.contains(&format!("light terms {note}")), "{mode}: {s}");
+        assert_eq!(s.matches("  corner ").count(), corners, "{mode}: {s}");
+        assert_eq!(s.matches("light 0 (point)").count(), corners.max(1), "{mode}: {s}");
+    }
+}
+
 #[test]
 fn png_output_and_summary() {
     let out = tmp("small.png");

@@ -5,11 +5,12 @@
 use crate::accel::ray::HitKey;
 use crate::render::integrator;
 use crate::render::tiles::first_surface;
-use crate::scene::modes::{BackFaces, ShadingMode};
+use crate::scene::modes::BackFaces;
 use crate::scene::resolved::Scene;
 use crate::shade::lighting;
-use crate::shade::shading;
+use crate::shade::shading::{self, LitAt};
 use crate::shade::surface::surface;
+use glam::DVec3;
 use std::fmt::Write;
 
 pub fn describe(scene: &Scene, x: u32, y: u32) -> String {
@@ -52,34 +53,42 @@ pub fn describe(scene: &Scene, x: u32, y: u32) -> String {
     let _ = writeln!(o, "  Ns {:?}", s.ns);
     let _ = writeln!(o, "  uv {:?}", s.uv);
     let _ = writeln!(o, "  material \"{}\"", mat.name);
-    // Per-light terms where the mode evaluates the equation: flat at the centroid with the face
-    // normal; faceted and Phong at the sample; Gouraud interpolates its corner colours, so its
-    // per-sample terms (with the interpolated normal) are shown for information only.
-    let (p, n, note) = match (obj.shading, s.corners) {
-        (ShadingMode::Flat, Some(c)) => ((c.p[0] + c.p[1] + c.p[2]) / 3.0, s.ng, "at the centroid"),
-        (ShadingMode::Faceted, _) => (s.p, s.ng, "at the sample, face normal"),
-        (ShadingMode::Gouraud, Some(_)) => (
-            s.p,
-            s.ns,
-            "at the sample, for information: Gouraud interpolates the corner colours",
+    // Per-light terms where the mode evaluates the equation (shading::lit_at): flat at the
+    // centroid, faceted and Phong at the sample, Gouraud at each corner.
+    let (at, note): (Vec<(DVec3, DVec3)>, &str) = match shading::lit_at(scene, &s) {
+        LitAt::Point { p, n, at_sample } => (
+            vec![(p, n)],
+            if at_sample {
+                "at the sample"
+            } else {
+                "at the centroid, face normal"
+            },
         ),
-        _ => (s.p, s.ns, "at the sample"),
+        LitAt::Corners { p, n } => (
+            (0..3).map(|i| (p[i], n[i])).collect(),
+            "at each corner (Gouraud interpolates these colours)",
+        ),
     };
-    let n = shading::oriented(scene, &s, n);
-    let v = (scene.camera.eye - p).normalize();
     let _ = writeln!(o, "  light terms {note}:");
-    for (i, light) in scene.lights.iter().enumerate() {
-        let t = lighting::light_terms(light, p, n, v, mat, scene.settings.specular);
-        let _ = writeln!(
-            o,
-            "  light {i} ({}): att*spot {:.9}, n.l {:.9}, ambient {:?}, diffuse {:?}, specular {:?}",
-            light.kind_name(),
-            t.scale,
-            t.n_dot_l,
-            t.ambient,
-            t.diffuse,
-            t.specular
-        );
+    for (k, &(p, n)) in at.iter().enumerate() {
+        if at.len() > 1 {
+            let _ = writeln!(o, "  corner {k}: p {p:?}, n {n:?}");
+        }
+        let v = shading::view(scene, p, n);
+        let n = shading::oriented(scene, &s, n);
+        for (i, light) in scene.lights.iter().enumerate() {
+            let t = lighting::light_terms(light, p, n, v, mat, scene.settings.specular);
+            let _ = writeln!(
+                o,
+                "  light {i} ({}): att*spot {:.9}, n.l {:.9}, ambient {:?}, diffuse {:?}, specular {:?}",
+                light.kind_name(),
+                t.scale,
+                t.n_dot_l,
+                t.ambient,
+                t.diffuse,
+                t.specular
+            );
+        }
     }
     let vis: Vec<f64> = (0..scene.lights.len())
         .map(|l| integrator::visibility(scene, &s, l))

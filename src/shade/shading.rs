@@ -44,16 +44,59 @@ pub fn oriented(scene: &Scene, s: &Surface, n: DVec3) -> DVec3 {
     }
 }
 
+/// Where the lighting model is evaluated for a surface, and with which normal (before
+/// [`oriented`]): the shading modes' one rule, which the fragment colour, the shadow rays and
+/// the one-pixel report follow. (The lanes, `shade_lanes.rs`, take only the modes lit at the
+/// sample, and `shade_lanes::eligible` keeps the others away from them.)
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LitAt {
+    /// Once, at `p` with normal `n`: flat shading at the centroid with the face normal
+    /// (`at_sample` false); faceted at the sample with the face normal; Phong shading and
+    /// analytic shapes at the sample with the shading normal.
+    Point { p: DVec3, n: DVec3, at_sample: bool },
+    /// At the three corners with their vertex normals, the colours then interpolated with the
+    /// hit's barycentric weights (Gouraud).
+    Corners { p: [DVec3; 3], n: [DVec3; 3] },
+}
+
+/// The rule of [`LitAt`] for surface `s`.
+pub fn lit_at(scene: &Scene, s: &Surface) -> LitAt {
+    let obj = &scene.objects[s.object as usize];
+    match (s.corners, obj.shading) {
+        (Some(c), ShadingMode::Flat) => LitAt::Point {
+            p: (c.p[0] + c.p[1] + c.p[2]) / 3.0,
+            n: s.ng,
+            at_sample: false,
+        },
+        (Some(c), ShadingMode::Gouraud) => LitAt::Corners { p: c.p, n: c.n },
+        (Some(_), ShadingMode::Faceted) => LitAt::Point {
+            p: s.p,
+            n: s.ng,
+            at_sample: true,
+        },
+        _ => LitAt::Point {
+            p: s.p,
+            n: s.ns,
+            at_sample: true,
+        },
+    }
+}
+
 /// The normal the lighting model receives at the sample itself (oriented), or None when the
 /// model is evaluated elsewhere (flat: the centroid; Gouraud: the corners). Where it exists,
 /// a light with n.l <= 0 adds no diffuse or specular term, so its shadow factor is never read.
 pub fn lit_normal(scene: &Scene, s: &Surface) -> Option<DVec3> {
-    let obj = &scene.objects[s.object as usize];
-    match (s.corners, obj.shading) {
-        (Some(_), ShadingMode::Flat | ShadingMode::Gouraud) => None,
-        (Some(_), ShadingMode::Faceted) => Some(oriented(scene, s, s.ng)),
-        _ => Some(oriented(scene, s, s.ns)),
+    match lit_at(scene, s) {
+        LitAt::Point {
+            n, at_sample: true, ..
+        } => Some(oriented(scene, s, n)),
+        _ => None,
     }
+}
+
+/// The view vector toward the eye from `p`; `n` where the eye is at `p` itself.
+pub fn view(scene: &Scene, p: DVec3, n: DVec3) -> DVec3 {
+    (scene.camera.eye - p).try_normalize().unwrap_or(n)
 }
 
 /// The fragment colour of surface `s`, before `Output` clamping. `visibility(i)` is light i's
@@ -62,16 +105,14 @@ pub fn fragment(scene: &Scene, s: &Surface, visibility: &dyn Fn(usize) -> f64) -
     let obj = &scene.objects[s.object as usize];
     let mat = &scene.materials[scene.material_for(obj, s.front)];
     let settings = &scene.settings;
-    let eye = scene.camera.eye;
     let model: SpecularModel = settings.specular;
     let lit = |p: DVec3, n: DVec3| {
-        let v = (eye - p).try_normalize().unwrap_or(n);
         let c = lighting::shade(
             &scene.lights,
             settings.global_ambient,
             p,
             oriented(scene, s, n),
-            v,
+            view(scene, p, n),
             mat,
             model,
             visibility,
@@ -82,13 +123,11 @@ pub fn fragment(scene: &Scene, s: &Surface, visibility: &dyn Fn(usize) -> f64) -
             c
         }
     };
-    match (s.corners, obj.shading) {
-        (Some(c), ShadingMode::Flat) => lit((c.p[0] + c.p[1] + c.p[2]) / 3.0, s.ng),
-        (Some(c), ShadingMode::Gouraud) => {
-            let k = [0, 1, 2].map(|i| lit(c.p[i], c.n[i]));
+    match lit_at(scene, s) {
+        LitAt::Point { p, n, .. } => lit(p, n),
+        LitAt::Corners { p, n } => {
+            let k = [0, 1, 2].map(|i| lit(p[i], n[i]));
             s.bary.x * k[0] + s.bary.y * k[1] + s.bary.z * k[2]
         }
-        (Some(_), ShadingMode::Faceted) => lit(s.p, s.ng),
-        _ => lit(s.p, s.ns),
     }
 }
