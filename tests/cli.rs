@@ -177,14 +177,27 @@ fn debug_pixel_shows_the_terms_where_the_mode_lights() {
         ("phong", "at the sample", 0),
     ] {
         let path = tmp(&format!("debug_{mode}.toml"));
-        let text = base.replacen("[render]", &format!("[render]\nshading = \"{mode}\""), 1);
+        let text = base.replacen(
+            "\n[render]\n",
+            &format!("\n[render]\nshading = \"{mode}\"\n"),
+            1,
+        );
+        assert_ne!(text, base, "the scene has a [render] table");
         std::fs::write(&path, text).unwrap();
         let o = refshade(&["render", path.to_str().unwrap(), "--debug-pixel", "80,80"]);
         let s = String::from_utf8_lossy(&o.stdout);
-        assert!(o.status.success(), "{mode}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{mode}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert!(s.contains(&format!("light terms {note}")), "{mode}: {s}");
         assert_eq!(s.matches("  corner ").count(), corners, "{mode}: {s}");
-        assert_eq!(s.matches("light 0 (point)").count(), corners.max(1), "{mode}: {s}");
+        assert_eq!(
+            s.matches("light 0 (point)").count(),
+            corners.max(1),
+            "{mode}: {s}"
+        );
     }
 }
 
