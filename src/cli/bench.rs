@@ -316,16 +316,6 @@ pub fn load(
     Ok(scene)
 }
 
-/// The kernel a render given `kernel` shades with ([`Kernels::runnable`]: one the CPU lacks runs
-/// as [`ShadingKernel::Portable`]); the report and the child processes name that one.
-pub fn resolved_shading(kernel: ShadingKernel) -> ShadingKernel {
-    if kernel.available() {
-        kernel
-    } else {
-        ShadingKernel::Portable
-    }
-}
-
 /// `runs` renders after one warm-up; the render times and the warm-up's image.
 pub fn time_renders(scene: &Scene, opts: &RenderOptions, runs: usize) -> Result<(Timing, Image)> {
     let (image, _) = render(scene, opts)?;
@@ -402,13 +392,17 @@ type Row = (
 
 /// Runs the benchmark and returns the Markdown report.
 pub fn run(opts: &BenchOptions) -> Result<String> {
-    let shading = resolved_shading(opts.shading);
+    // The kernels that run here (one the CPU lacks replaced), which the report and the child
+    // processes name.
+    let kernels = Kernels {
+        traversal: opts.traversal,
+        shading: opts.shading,
+    }
+    .runnable();
+    let shading = kernels.shading;
     let ropts = RenderOptions {
         threads: opts.threads,
-        kernels: Kernels {
-            traversal: opts.traversal,
-            shading,
-        },
+        kernels,
         ..RenderOptions::default()
     };
     let mut report = String::new();
